@@ -1,0 +1,84 @@
+// bleedsim bench: throughput, real-time factor, memory per particle and seconds per stage.
+#include "commands.h"
+
+#include <bleedsim/simulation.h>
+
+#include <malloc.h>
+
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <string>
+
+namespace bleedsim::cli {
+namespace {
+
+// Resident set size now and at its peak, from /proc/self/status, in bytes.
+std::size_t ProcStatusBytes(const std::string& key) {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(key + ":", 0) == 0) return std::stoull(line.substr(key.size() + 1)) * 1024;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int BenchCommand(const BenchOptions& o) {
+  SceneOptions so = o.scene;
+  if (o.bench_case != "default") so.scene_path = o.bench_case;
+  if (so.duration < 0) so.duration = 0.1;
+  Scene scene = LoadSceneWithOptions(so);
+  const double duration = scene.time.duration;
+  // The skin's field is shared between simulations (and its construction's transient memory is
+  // not the particles'): build it first, then measure from there with a fresh peak.
+  auto skin = BuildSkin(scene);
+  const std::size_t skin_bytes = skin ? skin->FieldBytes() : 0;
+  malloc_trim(0);  // return the field construction's freed memory, so RSS counts new pages only
+  std::ofstream("/proc/self/clear_refs") << "5";
+  const std::size_t rss_before = ProcStatusBytes("VmRSS");
+  Simulation sim(std::move(scene), SimulationOptions{o.threads, skin});
+
+  std::map<std::string, double> stages;
+  long steps = 0;
+  double wall = 0.0;
+  std::size_t particle_steps = 0;
+  while (sim.Time() < duration - 1e-12) {
+    const std::size_t n = sim.Particles().Size();
+    const FrameStats st = sim.AdvanceFrame();
+    steps += st.steps;
+    wall += st.wall_time;
+    particle_steps += n * static_cast<std::size_t>(st.steps);
+    for (const auto& [name, sec] : st.stages) stages[name] += sec;
+  }
+  const std::size_t peak = ProcStatusBytes("VmHWM");
+  const std::size_t n = sim.Particles().Size();
+  nlohmann::json out = {
+      {"case", o.bench_case},
+      {"particles", n},
+      {"steps", steps},
+      {"sim_s", sim.Time()},
+      {"wall_s", wall},
+      {"particle_steps_per_s", wall > 0 ? static_cast<double>(particle_steps) / wall : 0.0},
+      {"realtime_factor", wall > 0 ? sim.Time() / wall : 0.0},
+      {"peak_rss_bytes", peak},
+      {"rss_before_particles_bytes", rss_before},
+      {"skin_field_bytes", skin_bytes},
+      {"engine_bytes_per_particle", n ? static_cast<double>(sim.MemoryBytes()) / static_cast<double>(n) : 0.0},
+      {"mean_neighbors", sim.MeanNeighbors()},
+      {"bytes_per_particle", n ? static_cast<double>(peak - std::min(peak, rss_before)) / static_cast<double>(n) : 0.0},
+      {"stages", stages},
+  };
+  if (o.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << o.bench_case << ": " << n << " particles, " << steps << " steps, " << wall
+              << " s wall, " << out["particle_steps_per_s"].get<double>() / 1e6
+              << " M particle-steps/s, " << out["bytes_per_particle"].get<double>()
+              << " bytes/particle\n";
+  }
+  return 0;
+}
+
+}  // namespace bleedsim::cli

@@ -1,0 +1,40 @@
+// The subcommands of the bleedsim program and what they share.
+#pragma once
+
+#include <bleedsim/scene.h>
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace bleedsim::cli {
+
+/// @brief Options shared by commands that load a scene.
+struct SceneOptions {
+  std::string scene_path;             ///< empty: the built-in default scene
+  std::vector<std::string> sets;      ///< --set KEY=JSON
+  double duration = -1.0;             ///< --duration, < 0: the scene's
+};
+
+/// @brief Reads the scene (or the default), applies --set and --duration, validates it.
+/// @throw InputError, SceneError.
+Scene LoadSceneWithOptions(const SceneOptions& options);
+
+struct RunOptions {
+  SceneOptions scene;
+  std::string out_dir;
+  bool particles = false;
+  int threads = 0;
+};
+int RunCommand(const RunOptions& options);
+
+struct BenchOptions {
+  std::string bench_case;             ///< "default", or a scene file
+  SceneOptions scene;
+  int threads = 0;
+  bool json = false;
+};
+int BenchCommand(const BenchOptions& options);
+
+}  // namespace bleedsim::cli

@@ -1,0 +1,104 @@
+// bleedsim: offline runs, scene checks and benchmarks on the embedded engine.
+#include "commands.h"
+
+#include <bleedsim/errors.h>
+#include <bleedsim/params.h>
+
+#include <CLI/CLI.hpp>
+
+#include <fstream>
+#include <iostream>
+
+namespace bleedsim::cli {
+
+Scene LoadSceneWithOptions(const SceneOptions& o) {
+  nlohmann::json doc;
+  std::string base = ".";
+  if (o.scene_path.empty()) {
+    doc = DefaultSceneJson();
+  } else {
+    std::ifstream in(o.scene_path);
+    if (!in) throw InputError("scene file '" + o.scene_path + "' cannot be read");
+    try {
+      doc = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::parse_error& e) {
+      throw InputError("scene file '" + o.scene_path + "' is not valid JSON: " + e.what());
+    }
+    const auto parent = std::filesystem::path(o.scene_path).parent_path();
+    if (!parent.empty()) base = parent.string();
+  }
+  for (const auto& s : o.sets) ApplySetOverride(doc, s);
+  if (o.duration >= 0) doc["time"]["duration"] = o.duration;
+  return LoadScene(doc, base);
+}
+
+}  // namespace bleedsim::cli
+
+int main(int argc, char** argv) {
+  using namespace bleedsim;
+  CLI::App app{"bleedsim: blood running out of a wound and down a skin surface"};
+  app.require_subcommand(1);
+
+  auto* scene_cmd = app.add_subcommand("scene", "print the default scene or check a scene file");
+  bool print_default = false, markdown = false, schema = false;
+  std::string check_path;
+  scene_cmd->add_flag("--print-default", print_default, "print the built-in default scene, every key");
+  scene_cmd->add_option("--check", check_path, "validate a scene file");
+  scene_cmd->add_flag("--markdown", markdown, "print the parameter table as Markdown (docs/scene.md)");
+  scene_cmd->add_flag("--schema", schema, "print the parameter table as JSON");
+
+  cli::RunOptions run;
+  auto* run_cmd = app.add_subcommand("run", "run a scene offline and write frames and stats.jsonl");
+  run_cmd->add_option("scene", run.scene.scene_path, "scene file (default: the built-in scene)");
+  run_cmd->add_option("--out", run.out_dir, "output folder")->required();
+  run_cmd->add_option("--duration", run.scene.duration, "simulated seconds (overrides time.duration)")
+      ->check(CLI::NonNegativeNumber);
+  run_cmd->add_flag("--particles", run.particles, "write particles_NNNN.ply per frame");
+  run_cmd->add_option("--threads", run.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  run_cmd->add_option("--set", run.scene.sets, "override one scene value: KEY=JSON (dotted key)");
+
+  cli::BenchOptions bench;
+  auto* bench_cmd = app.add_subcommand("bench", "throughput, real-time factor, memory, seconds per stage");
+  bench_cmd->add_option("case", bench.bench_case, "'default' or a scene file")->required();
+  bench_cmd->add_option("--duration", bench.scene.duration, "simulated seconds (default 0.1)")
+      ->check(CLI::NonNegativeNumber);
+  bench_cmd->add_option("--threads", bench.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  bench_cmd->add_option("--set", bench.scene.sets, "override one scene value: KEY=JSON (dotted key)");
+  bench_cmd->add_flag("--json", bench.json, "print JSON");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  try {
+    if (scene_cmd->parsed()) {
+      if (markdown) {
+        std::cout << ParamTableMarkdown();
+      } else if (schema) {
+        std::cout << ParamTableJson().dump(2) << "\n";
+      } else if (print_default) {
+        std::cout << LoadScene(DefaultSceneJson()).resolved.dump(2) << "\n";
+      } else if (!check_path.empty()) {
+        const Scene s = LoadSceneFile(check_path);
+        std::cout << check_path << ": ok (" << s.blocks.size() << " blocks, skin "
+                  << (s.skin.enabled ? (s.skin.mesh.empty() ? s.skin.shape : s.skin.mesh) : "off")
+                  << ")\n";
+      } else {
+        std::cerr << "scene: give --print-default, --check FILE, --markdown or --schema\n";
+        return 2;
+      }
+      return 0;
+    }
+    if (run_cmd->parsed()) return cli::RunCommand(run);
+    if (bench_cmd->parsed()) return cli::BenchCommand(bench);
+  } catch (const InputError& e) {
+    std::cerr << "bleedsim: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "bleedsim: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

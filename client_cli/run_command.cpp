@@ -1,0 +1,57 @@
+// bleedsim run: steps a scene to its duration, writing stats.jsonl and per-frame outputs.
+#include "commands.h"
+#include "progress.h"
+
+#include <bleedsim/errors.h>
+#include <bleedsim/simulation.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+namespace bleedsim::cli {
+namespace {
+
+std::string FrameName(const std::string& dir, const char* stem, long frame, const char* ext) {
+  char name[64];
+  std::snprintf(name, sizeof(name), "%s_%04ld.%s", stem, frame, ext);
+  return (std::filesystem::path(dir) / name).string();
+}
+
+}  // namespace
+
+int RunCommand(const RunOptions& o) {
+  Scene scene = LoadSceneWithOptions(o.scene);
+  std::error_code ec;
+  std::filesystem::create_directories(o.out_dir, ec);
+  if (ec) throw InputError("--out '" + o.out_dir + "' cannot be created: " + ec.message());
+  std::ofstream stats(std::filesystem::path(o.out_dir) / "stats.jsonl");
+  if (!stats) throw InputError("cannot write stats.jsonl in '" + o.out_dir + "'");
+
+  const double duration = scene.time.duration;
+  const HardeningParams hardening = scene.hardening;
+  Simulation sim(std::move(scene), SimulationOptions{o.threads, nullptr});
+  const long frames = static_cast<long>(std::llround(duration * sim.GetScene().time.fps));
+  if (o.particles) WriteParticlesPly(FrameName(o.out_dir, "particles", 0, "ply"), sim.Particles(), hardening);
+
+  Progress progress(duration);
+  double wall = 0.0;
+  for (long f = 1; f <= frames; ++f) {
+    const FrameStats st = sim.AdvanceFrame();
+    wall += st.wall_time;
+    stats << st.ToJson().dump() << "\n";
+    stats.flush();
+    if (o.particles) WriteParticlesPly(FrameName(o.out_dir, "particles", f, "ply"), sim.Particles(), hardening);
+    char detail[160];
+    std::snprintf(detail, sizeof(detail), "t=%.3f/%.3f s frame %ld/%ld %zu particles %.2f s wall",
+                  st.sim_time, duration, f, frames, st.particles, wall);
+    progress.Update(st.sim_time, detail);
+  }
+  progress.Finish();
+  std::cout << "wrote " << frames << " frames to " << o.out_dir << " (" << wall << " s)\n";
+  return 0;
+}
+
+}  // namespace bleedsim::cli

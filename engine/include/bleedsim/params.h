@@ -1,0 +1,47 @@
+// The parameter table: every scene key declared once with default, unit, range and description.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace bleedsim {
+
+/// @brief The JSON type a parameter takes.
+enum class ParamType {
+  kNumber,     ///< a finite number within [min, max]
+  kInteger,    ///< a whole number within [min, max]
+  kBool,       ///< true or false
+  kString,     ///< a string, one of `choices` when that is not empty
+  kVec3,       ///< three finite numbers, each within [min, max]
+  kNumberList, ///< one or more finite numbers, each within [min, max]
+  kStringList, ///< one string per axis x, y, z, each one of `choices`
+};
+
+/// @brief One declared scene key.
+struct ParamSpec {
+  std::string pointer;          ///< JSON pointer; "*" stands for an array index ("/blocks/*/min")
+  ParamType type;
+  nlohmann::json default_value; ///< null: no default (the key is required, or computed: see text)
+  std::string unit;             ///< SI unit, "" when dimensionless
+  double min;                   ///< smallest allowed value (numbers, per component)
+  double max;                   ///< largest allowed value
+  std::vector<std::string> choices;  ///< allowed strings, empty: any
+  std::string description;
+};
+
+/// @brief Sections whose presence switches a stage on ("skin", "adsorption", ...).
+bool IsStageSection(const std::string& section);
+
+/// @brief The table, in document order. The scene loader, docs/scene.md and the server's
+/// schema are made from it.
+const std::vector<ParamSpec>& ParamTable();
+
+/// @brief The table as Markdown (the text of docs/scene.md).
+std::string ParamTableMarkdown();
+
+/// @brief The table as JSON: a list of {pointer, type, default, unit, min, max, choices, description}.
+nlohmann::json ParamTableJson();
+
+}  // namespace bleedsim

@@ -1,0 +1,123 @@
+// A scene: the validated, typed form of one scene JSON document (DESIGN §3).
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace bleedsim {
+
+using Vec3 = Eigen::Vector3d;
+
+/// @brief Boundary behaviour of one axis of the domain.
+enum class AxisBoundary { kOpen, kWall, kPeriodic };
+
+struct SkinTransform {
+  Vec3 translate = Vec3::Zero();   ///< m
+  Vec3 rotate_deg = Vec3::Zero();  ///< degrees about x, then y, then z
+  double scale = 1.0;
+};
+
+struct SkinParams {
+  bool enabled = false;
+  std::string shape;               ///< "forearm", "plane", "sphere", "box"; empty when `mesh`
+  std::string mesh;                ///< a file assimp reads; empty when `shape`
+  std::vector<double> size;        ///< shape size, m (meaning per shape, see docs/scene.md)
+  SkinTransform transform;
+  double voxel = 0.0;              ///< distance-field voxel, m (0: the kernel radius)
+  double wetting = 1.0;            ///< 0 (beads up) … 1 (wets completely)
+};
+
+struct FluidParams {
+  double spacing = 0.001;          ///< particle spacing, m
+  double kernel_ratio = 2.0;       ///< support radius h over spacing
+  double rest_density = 1060.0;    ///< kg/m³
+  double viscosity = 0.0035;       ///< Pa·s
+  double surface_tension = 0.055;  ///< N/m
+  std::string pressure = "tait";   ///< "mcg03" or "tait"
+  std::string viscosity_solver = "explicit";
+  double stiffness = 0.0;          ///< mcg03 gas constant k, m²/s² (0: from the speed of sound)
+  double speed_of_sound = 0.0;     ///< m/s (0: ten times the scene's expected speed)
+  double artificial_viscosity = 0.05;  ///< Monaghan's α
+};
+
+struct Block {
+  Vec3 min = Vec3::Zero();
+  Vec3 max = Vec3::Zero();
+  Vec3 velocity = Vec3::Zero();
+};
+
+struct AdsorptionParams {
+  bool enabled = false;
+  double k = 0.0;                  ///< m⁹/s² (acceleration × distance⁷)
+  double d_adsorb = 0.0;           ///< m, < 0 keeps eq. (3) bounded
+  double a_adsorb = 0.0;           ///< m/s²
+  double cutoff = 0.0;             ///< m
+};
+
+struct HardeningParams {
+  bool enabled = false;
+  double t_start = 0.0;            ///< s of timer
+  double t_congealed = 0.0;        ///< s of timer
+  double mu_congealed = 0.0;       ///< Pa·s
+  std::string curve = "linear";    ///< "linear" or "loglinear"
+  double rate_surface = 1.0;
+  double rate_subsurface = 0.5;
+  double rate_interior = 0.1;
+  double time_scale = 1.0;         ///< timer seconds per simulated second, besides the rates
+  bool freeze_congealed = true;
+};
+
+struct DomainParams {
+  Vec3 min = Vec3::Zero();
+  Vec3 max = Vec3::Zero();
+  std::array<AxisBoundary, 3> boundary{AxisBoundary::kOpen, AxisBoundary::kOpen,
+                                       AxisBoundary::kOpen};
+};
+
+struct TimeParams {
+  double duration = 5.0;           ///< s
+  double fps = 30.0;               ///< frames per second
+  double cfl = 0.4;
+  double max_dt = 0.002;           ///< s
+};
+
+/// @brief A validated scene. Built only by LoadScene(), so every value is in range.
+struct Scene {
+  SkinParams skin;
+  FluidParams fluid;
+  std::vector<Block> blocks;
+  AdsorptionParams adsorption;
+  HardeningParams hardening;
+  Vec3 gravity{0.0, -9.81, 0.0};
+  DomainParams domain;             ///< resolved: an absent domain is computed from skin and fluid
+  bool domain_given = false;
+  double domain_margin = 0.05;     ///< m, around skin and fluid when min/max are not given
+  TimeParams time;
+  nlohmann::json resolved;         ///< the whole scene with every key and value
+};
+
+/// @brief Validates a scene document and fills every default.
+/// @param doc the scene JSON (an object).
+/// @param base_dir folder that relative mesh paths are read from.
+/// @throw SceneError naming the JSON pointer of an unknown key or a bad value.
+/// @code
+///   Scene scene = LoadScene(nlohmann::json::parse(text), ".");
+/// @endcode
+Scene LoadScene(const nlohmann::json& doc, const std::string& base_dir = ".");
+
+/// @brief Reads and validates a scene file. @throw InputError, SceneError.
+Scene LoadSceneFile(const std::string& path);
+
+/// @brief The built-in default scene (forearm, blood poured onto it), as a document.
+nlohmann::json DefaultSceneJson();
+
+/// @brief Applies `--set KEY=JSON`: a dotted path (e.g. "fluid.pressure") set to a JSON value.
+/// @throw SceneError when the path is not a declared key or the value is not JSON.
+void ApplySetOverride(nlohmann::json& doc, const std::string& assignment);
+
+}  // namespace bleedsim

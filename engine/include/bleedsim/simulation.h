@@ -1,0 +1,117 @@
+// A simulation: one scene's particles, skin and stage pipeline, stepped to frame times.
+#pragma once
+
+#include <bleedsim/particles.h>
+#include <bleedsim/scene.h>
+#include <bleedsim/skin.h>
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace bleedsim {
+
+/// @brief Figures of one frame, with the names of DESIGN §3 (stats.jsonl, session state).
+struct FrameStats {
+  long frame = 0;
+  double sim_time = 0.0;            ///< s
+  double wall_time = 0.0;           ///< s spent stepping this frame
+  long steps = 0;                   ///< steps in this frame
+  double dt_min = 0.0;              ///< s
+  double dt_mean = 0.0;             ///< s
+  std::size_t particles = 0;
+  std::size_t emitted = 0;          ///< total so far (blocks and wounds)
+  std::size_t removed = 0;          ///< total so far (left the domain)
+  double bled_volume = 0.0;         ///< m³, blood emitted by wounds so far
+  std::size_t inside_skin = 0;      ///< particles inside the skin (must be 0)
+  double density_error_mean = 0.0;  ///< mean of max(ρ − ρ0, 0)/ρ0 over the particles
+  double density_error_max = 0.0;   ///< max of the same
+  std::size_t triangles = 0;        ///< blood-surface triangles (0 without a surface stage)
+  double kinetic_energy = 0.0;      ///< J
+  double energy = 0.0;              ///< J, kinetic + gravitational (relative to the origin)
+  double max_speed = 0.0;           ///< m/s
+  std::vector<std::pair<std::string, double>> stages;  ///< seconds per stage in this frame
+
+  nlohmann::json ToJson() const;
+};
+
+/// @brief Options that belong to the run, not the scene.
+struct SimulationOptions {
+  int threads = 0;  ///< worker threads for this simulation (0: all cores)
+  /// @brief A skin built by BuildSkin() for this scene, to share one field between
+  /// simulations; nullptr: the simulation builds its own.
+  std::shared_ptr<const Skin> skin;
+};
+
+/// @brief Builds the skin field a scene needs (nullptr when the scene has no skin).
+/// @throw MeshError for a mesh that cannot be read, is empty or degenerate.
+std::shared_ptr<const Skin> BuildSkin(const Scene& scene);
+
+namespace detail {
+struct SimState;
+class Stage;
+}  // namespace detail
+
+/// @brief One running scene. No globals: many Simulation objects may live in one process.
+/// @code
+///   bleedsim::Simulation sim(bleedsim::LoadScene(bleedsim::DefaultSceneJson()));
+///   while (sim.Time() < 1.0) std::cout << sim.AdvanceFrame().ToJson() << "\n";
+/// @endcode
+class Simulation {
+ public:
+  /// @throw InputError for a scene the engine cannot set up (e.g. a periodic axis shorter
+  /// than three kernel radii); MeshError for a bad skin.
+  explicit Simulation(Scene scene, SimulationOptions options = {});
+  ~Simulation();
+  Simulation(const Simulation&) = delete;
+  Simulation& operator=(const Simulation&) = delete;
+
+  /// @brief Steps to the next frame time exactly and returns that frame's stats.
+  /// @throw DivergenceError on NaN or Inf; Cancelled when the interrupter asks to stop.
+  FrameStats AdvanceFrame();
+  /// @brief Takes one step of at most `t_limit − Time()` seconds.
+  void Step(double t_limit);
+
+  double Time() const;
+  long Frame() const;
+  long TotalSteps() const;
+  /// @brief The time of frame k: k / fps.
+  double FrameTime(long k) const;
+  const ParticleStore& Particles() const;
+  const Scene& GetScene() const;
+  /// @brief The skin's distance field; nullptr when the scene has no skin.
+  const Skin* SkinField() const;
+  double ParticleMass() const;      ///< kg
+  double KernelRadius() const;      ///< h, m
+  double SpeedOfSound() const;      ///< m/s, the one the pressure model uses
+  /// @brief Bytes the particle columns and the neighbour grid hold (capacity).
+  std::size_t MemoryBytes() const;
+  /// @brief Mean number of neighbours per particle in the last grid build.
+  double MeanNeighbors() const;
+  /// @brief Names of the stages this scene assembled, in step order.
+  std::vector<std::string> StageNames() const;
+  /// @brief Computes density and layers of the current state without stepping (for tests).
+  void UpdateDerived();
+  /// @brief A function polled between stages; returning true cancels the step.
+  void SetInterrupter(std::function<bool()> interrupted);
+
+ private:
+  std::unique_ptr<detail::SimState> state_;
+  std::vector<std::unique_ptr<detail::Stage>> stages_;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// @brief Writes the particles as binary little-endian PLY: x y z vx vy vz hardening layer mu.
+/// @throw Error when the file cannot be written.
+void WriteParticlesPly(const std::string& path, const ParticleStore& particles,
+                       const HardeningParams& hardening);
+
+/// @brief The exported hardening value of paper §2.3: clamp((timer − t_start)/(t_c − t_start)).
+double HardeningValue(double timer, const HardeningParams& hardening);
+
+}  // namespace bleedsim

@@ -1,0 +1,58 @@
+// Hardening of [UOF] §2.3 and fig. 1: each step every particle is classed by its distance from
+// the blood's free surface (surface, subsurface, interior); its timer advances at that class's
+// rate; μ rises from μ_fresh at t_start to μ_congealed at t_congealed.
+#include "sph/stages.h"
+
+#include "core/parallel.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace bleedsim::detail {
+
+double HardeningUeda::Viscosity(const HardeningParams& p, double mu_fresh, double timer) {
+  const double s = std::clamp((timer - p.t_start) / (p.t_congealed - p.t_start), 0.0, 1.0);
+  if (p.curve == "loglinear") return mu_fresh * std::pow(p.mu_congealed / mu_fresh, s);
+  return mu_fresh + s * (p.mu_congealed - mu_fresh);
+}
+
+void HardeningUeda::Run(SimState& s) {
+  auto& ps = s.ps;
+  const std::size_t n = ps.Size();
+  surface_.resize(n);
+  // Free surface: the colour gradient (with the skin counted as wetted) is large.
+  const double threshold = kSurfaceThreshold / s.h;
+  ParallelFor("hardening_surface", n, [&](std::size_t i) {
+    Eigen::Vector3d grad = Eigen::Vector3d::Zero();
+    for (const std::uint32_t j : s.grid.Neighbors(i)) {
+      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
+      grad += (s.mass / ps.rho[j]) * s.kernels.Poly6Grad(r, r.squaredNorm());
+    }
+    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
+      grad += s.wall->Get(WallTables::kColorGradNormal, d) * normal;
+    });
+    // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
+    surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;
+  });
+  // Subsurface: within one kernel radius of a surface particle. Then advance the timers.
+  const double rates[3] = {p_.rate_surface, p_.rate_subsurface, p_.rate_interior};
+  const double dt_timer = s.dt * p_.time_scale;
+  ParallelFor("hardening_timer", n, [&](std::size_t i) {
+    Layer layer = Layer::kInterior;
+    if (surface_[i]) {
+      layer = Layer::kSurface;
+    } else {
+      for (const std::uint32_t j : s.grid.Neighbors(i)) {
+        if (surface_[j]) {
+          layer = Layer::kSubsurface;
+          break;
+        }
+      }
+    }
+    ps.layer[i] = layer;
+    ps.timer[i] += static_cast<float>(rates[static_cast<int>(layer)] * dt_timer);
+    ps.mu[i] = static_cast<float>(Viscosity(p_, mu_fresh_, ps.timer[i]));
+  });
+}
+
+}  // namespace bleedsim::detail

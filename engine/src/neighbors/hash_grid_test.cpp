@@ -1,0 +1,84 @@
+// Neighbour search against brute force: open and periodic axes, and after a reorder.
+#include "neighbors/hash_grid.h"
+
+#include <bleedsim/particles.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+namespace bleedsim::detail {
+namespace {
+
+std::vector<Eigen::Vector3d> RandomPoints(std::size_t n, const Vec3& lo, const Vec3& hi, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<Eigen::Vector3d> x(n);
+  for (auto& p : x) {
+    for (int a = 0; a < 3; ++a) p[a] = std::uniform_real_distribution<double>(lo[a], hi[a])(rng);
+  }
+  return x;
+}
+
+void ExpectMatchesBruteForce(const HashGrid& grid, const std::vector<Eigen::Vector3d>& x, double h) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::vector<std::uint32_t> want;
+    for (std::size_t j = 0; j < x.size(); ++j) {
+      if (j != i && grid.Delta(x[i], x[j]).norm() < h * (1 - 1e-6)) want.push_back(static_cast<std::uint32_t>(j));
+    }
+    auto got_span = grid.Neighbors(i);
+    std::vector<std::uint32_t> got(got_span.begin(), got_span.end());
+    std::sort(got.begin(), got.end());
+    // Pairs within float rounding of h may go either way; all others must match.
+    for (auto j : want) EXPECT_TRUE(std::binary_search(got.begin(), got.end(), j)) << i << " misses " << j;
+    for (auto j : got) EXPECT_LT(grid.Delta(x[i], x[j]).norm(), h * (1 + 1e-6));
+  }
+}
+
+TEST(HashGrid, MatchesBruteForceOnOpenAxes) {
+  const double h = 0.002;
+  const Vec3 lo(0, 0, 0), hi(0.02, 0.015, 0.01);
+  const auto x = RandomPoints(3000, lo, hi, 1);
+  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+  grid.Build(x);
+  ExpectMatchesBruteForce(grid, x, h);
+}
+
+TEST(HashGrid, MatchesBruteForceWithPeriodicAxes) {
+  const double h = 0.002;
+  const Vec3 lo(-0.01, 0, 0), hi(0.0105, 0.01, 0.007);
+  const auto x = RandomPoints(2500, lo, hi, 2);
+  HashGrid grid(lo, hi, {AxisBoundary::kPeriodic, AxisBoundary::kWall, AxisBoundary::kPeriodic}, h);
+  grid.Build(x);
+  ExpectMatchesBruteForce(grid, x, h);
+  // A pair across the periodic seam is found.
+  std::vector<Eigen::Vector3d> pair = {{-0.0099, 0.005, 0.003}, {0.0104, 0.005, 0.003}};
+  grid.Build(pair);
+  ASSERT_EQ(grid.Neighbors(0).size(), 1u);
+  EXPECT_NEAR(grid.Delta(pair[0], pair[1]).x(), 0.0002, 1e-12);  // across the 20.5 mm period
+}
+
+TEST(HashGrid, MatchesBruteForceAfterReorder) {
+  const double h = 0.002;
+  const Vec3 lo(0, 0, 0), hi(0.012, 0.012, 0.012);
+  ParticleStore ps;
+  ps.Resize(2000);
+  ps.x = RandomPoints(2000, lo, hi, 3);
+  for (std::uint32_t i = 0; i < 2000; ++i) ps.id[i] = i;
+  const auto before = ps.x;
+  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+  grid.Sort(ps.x);
+  ps.Permute(grid.MortonOrder());
+  // Every column moved together: ids still name their positions.
+  for (std::size_t k = 0; k < ps.Size(); ++k) EXPECT_EQ(ps.x[k], before[ps.id[k]]);
+  grid.Build(ps.x);
+  ExpectMatchesBruteForce(grid, ps.x, h);
+}
+
+TEST(HashGrid, ShortPeriodicAxisIsAnError) {
+  EXPECT_ANY_THROW(HashGrid(Vec3(0, 0, 0), Vec3(0.005, 0.1, 0.1),
+                            {AxisBoundary::kPeriodic, AxisBoundary::kOpen, AxisBoundary::kOpen}, 0.002));
+}
+
+}  // namespace
+}  // namespace bleedsim::detail

@@ -1,0 +1,197 @@
+// The one declaration of every scene key: default, unit, range, description (DESIGN §3).
+#include <bleedsim/params.h>
+
+#include <sstream>
+
+namespace bleedsim {
+namespace {
+
+using nlohmann::json;
+
+std::vector<ParamSpec> MakeTable() {
+  using T = ParamType;
+  return {
+      // skin
+      {"/skin/enabled", T::kBool, true, "", 0, 0, {}, "Switches the skin (and its boundary) on."},
+      {"/skin/shape", T::kString, "forearm", "", 0, 0, {"forearm", "plane", "sphere", "box"},
+       "Built-in procedural skin, used when `mesh` is empty. plane: centred at the origin in the "
+       "xz-plane, normal +y; box: centred at the origin; sphere: centred at the origin; forearm: "
+       "a tapered elliptic cylinder along x, wrist at −x, elbow at +x."},
+      {"/skin/mesh", T::kString, "", "", 0, 0, {},
+       "A mesh file assimp reads (OBJ, PLY, STL, glTF, FBX, Collada, .blend), in metres; all "
+       "meshes of the file are merged. Relative paths are relative to the scene file."},
+      {"/skin/size", T::kNumberList, json::array(), "m", 1e-4, 100, {},
+       "Shape size. plane: [sx, sz] (default [0.2, 0.2]); box: [sx, sy, sz] (default 0.1 each); "
+       "sphere: [radius] (default 0.05); forearm: [length, wrist half-width, wrist half-height, "
+       "elbow half-width, elbow half-height] (default [0.26, 0.030, 0.021, 0.045, 0.038]). Empty: "
+       "the default."},
+      {"/skin/transform/translate", T::kVec3, json::array({0, 0, 0}), "m", -1e3, 1e3, {},
+       "Translation, applied last."},
+      {"/skin/transform/rotate_deg", T::kVec3, json::array({0, 0, 0}), "deg", -3600, 3600, {},
+       "Rotation about x, then y, then z, applied after scaling."},
+      {"/skin/transform/scale", T::kNumber, 1.0, "", 1e-6, 1e6, {},
+       "Uniform scale, applied first (e.g. 0.01 for a mesh modelled in centimetres)."},
+      {"/skin/voxel", T::kNumber, 0.0, "m", 0, 1, {},
+       "Voxel of the skin's narrow-band distance field; 0: the kernel radius."},
+      {"/skin/wetting", T::kNumber, 1.0, "", 0, 1, {},
+       "How far blood wets the skin, for surface tension: 1 hides the blood's surface toward the "
+       "skin (complete wetting, films spread), 0 treats the skin like air (blood beads up); "
+       "between, the contact line holds a drop as a puddle."},
+      // fluid
+      {"/fluid/spacing", T::kNumber, 0.001, "m", 2e-5, 0.05, {},
+       "Particle spacing; a particle carries spacing³ of blood."},
+      {"/fluid/kernel_ratio", T::kNumber, 2.0, "", 1.5, 4.0, {},
+       "Kernel support radius h over the spacing."},
+      {"/fluid/rest_density", T::kNumber, 1060.0, "kg/m³", 100, 20000, {},
+       "Rest density ρ0 (whole blood ≈ 1060)."},
+      {"/fluid/viscosity", T::kNumber, 0.0035, "Pa·s", 0, 1e4, {},
+       "Dynamic viscosity of fresh blood μ_fresh (whole blood 3–4 mPa·s at 37 °C)."},
+      {"/fluid/surface_tension", T::kNumber, 0.055, "N/m", 0, 1, {},
+       "Surface tension σ (blood ≈ 0.052 at 37 °C, 0.056 at 22 °C); 0 switches the stage off."},
+      {"/fluid/pressure", T::kString, "tait", "", 0, 0, {"mcg03", "tait"},
+       "Equation of state: mcg03 is p = k(ρ − ρ0) of Müller et al. 2003 (the paper's); tait is "
+       "the weakly compressible p = B((ρ/ρ0)⁷ − 1) of Becker & Teschner 2007."},
+      {"/fluid/viscosity_solver", T::kString, "explicit", "", 0, 0, {"explicit"},
+       "Viscosity integration; explicit limits the step to 0.125 spacing²ρ/μ."},
+      {"/fluid/stiffness", T::kNumber, 0.0, "m²/s²", 0, 1e9, {},
+       "mcg03 gas constant k; 0: the square of the speed of sound."},
+      {"/fluid/speed_of_sound", T::kNumber, 0.0, "m/s", 0, 1e4, {},
+       "Numerical speed of sound; 0: ten times the scene's expected speed (from the fall height "
+       "along gravity and the initial velocities), at least 2 m/s."},
+      {"/fluid/artificial_viscosity", T::kNumber, 0.05, "", 0, 1, {},
+       "Monaghan's artificial viscosity α on approaching particles: damps the acoustic noise of "
+       "the weakly compressible pressure (effective kinematic viscosity about α·c·spacing/10). "
+       "0 for validation against viscous closed forms."},
+      // blocks
+      {"/blocks/*/min", T::kVec3, nullptr, "m", -1e3, 1e3, {}, "Lower corner of a box of blood."},
+      {"/blocks/*/max", T::kVec3, nullptr, "m", -1e3, 1e3, {}, "Upper corner of a box of blood."},
+      {"/blocks/*/velocity", T::kVec3, json::array({0, 0, 0}), "m/s", -1e3, 1e3, {},
+       "Initial velocity of the box's blood."},
+      // adsorption
+      {"/adsorption/enabled", T::kBool, true, "", 0, 0, {}, "Switches adsorption (eq. 3) on."},
+      {"/adsorption/k", T::kNumber, 2.5e-18, "m⁸/s²", 0, 1e-3, {},
+       "Van der Waals strength k of eq. (3): acceleration k/(d − d_adsorb)⁷."},
+      {"/adsorption/d_adsorb", T::kNumber, -0.002, "m", -1, 0, {},
+       "Distance constant of eq. (3); ≤ 0 keeps the force bounded, since particles keep at "
+       "least half a spacing from the skin."},
+      {"/adsorption/a_adsorb", T::kNumber, 20.0, "m/s²", 0, 1e5, {},
+       "Constant acceleration toward the skin within the cut-off (eq. 3). About 2 g: it holds a "
+       "3.5 mm film under an overhang against gravity and the pull of the film's rim."},
+      {"/adsorption/cutoff", T::kNumber, 0.004, "m", 0, 0.1, {},
+       "Adsorption acts only on particles within this distance of the skin."},
+      // hardening
+      {"/hardening/enabled", T::kBool, true, "", 0, 0, {}, "Switches hardening (paper §2.3) on."},
+      {"/hardening/t_start", T::kNumber, 300.0, "s", 0, 1e6, {},
+       "Timer value where μ starts to rise (Lee–White clotting time 5–10 min)."},
+      {"/hardening/t_congealed", T::kNumber, 600.0, "s", 0, 1e6, {},
+       "Timer value where μ reaches mu_congealed; must exceed t_start."},
+      {"/hardening/mu_congealed", T::kNumber, 3.5, "Pa·s", 0, 1e7, {},
+       "Viscosity of fully congealed blood (scab)."},
+      {"/hardening/curve", T::kString, "linear", "", 0, 0, {"linear", "loglinear"},
+       "μ between t_start and t_congealed: linear (paper fig. 1a) or log-linear."},
+      {"/hardening/rates/surface", T::kNumber, 1.0, "", 0, 1e3, {},
+       "Timer rate of surface particles (layer 0)."},
+      {"/hardening/rates/subsurface", T::kNumber, 0.5, "", 0, 1e3, {},
+       "Timer rate of subsurface particles (layer 1)."},
+      {"/hardening/rates/interior", T::kNumber, 0.1, "", 0, 1e3, {},
+       "Timer rate of interior particles (layer 2)."},
+      {"/hardening/time_scale", T::kNumber, 1.0, "", 0, 1e6, {},
+       "Multiplies every rate: 60 makes a minute of clotting take a simulated second (demos)."},
+      {"/hardening/freeze_congealed", T::kBool, true, "", 0, 0, {},
+       "Fully congealed particles (scab) stop moving and act as a solid for fresh blood."},
+      // gravity, domain, time
+      {"/gravity", T::kVec3, json::array({0, -9.81, 0}), "m/s²", -1e3, 1e3, {},
+       "Gravitational acceleration."},
+      {"/domain/min", T::kVec3, nullptr, "m", -1e3, 1e3, {},
+       "Lower corner; null: the bounds of skin and blood, less the margin."},
+      {"/domain/max", T::kVec3, nullptr, "m", -1e3, 1e3, {},
+       "Upper corner; null: the bounds of skin and blood, plus the margin."},
+      {"/domain/boundary", T::kStringList, json::array({"open", "open", "open"}), "", 0, 0,
+       {"open", "wall", "periodic"},
+       "Per axis x, y, z: open removes and counts particles that leave, wall reflects them, "
+       "periodic wraps them."},
+      {"/domain/margin", T::kNumber, 0.05, "m", 0, 100, {},
+       "Margin of the computed domain around skin and blood."},
+      {"/time/duration", T::kNumber, 5.0, "s", 0, 1e6, {}, "Simulated time of a run."},
+      {"/time/fps", T::kNumber, 30.0, "1/s", 0.1, 1e4, {}, "Frames per simulated second."},
+      {"/time/cfl", T::kNumber, 0.4, "", 0.01, 1.0, {},
+       "Courant number: dt ≤ cfl·spacing/(c + v_max)."},
+      {"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."},
+  };
+}
+
+const char* TypeName(ParamType t) {
+  switch (t) {
+    case ParamType::kNumber: return "number";
+    case ParamType::kInteger: return "integer";
+    case ParamType::kBool: return "boolean";
+    case ParamType::kString: return "string";
+    case ParamType::kVec3: return "[x, y, z]";
+    case ParamType::kNumberList: return "[number, ...]";
+    case ParamType::kStringList: return "[string, string, string]";
+  }
+  return "?";
+}
+
+bool HasRange(ParamType t) {
+  return t == ParamType::kNumber || t == ParamType::kInteger || t == ParamType::kVec3 ||
+         t == ParamType::kNumberList;
+}
+
+}  // namespace
+
+bool IsStageSection(const std::string& section) {
+  return section == "skin" || section == "adsorption" || section == "hardening";
+}
+
+const std::vector<ParamSpec>& ParamTable() {
+  static const std::vector<ParamSpec> table = MakeTable();
+  return table;
+}
+
+nlohmann::json ParamTableJson() {
+  json out = json::array();
+  for (const auto& p : ParamTable()) {
+    json e = {{"pointer", p.pointer}, {"type", TypeName(p.type)}, {"default", p.default_value},
+              {"unit", p.unit}, {"description", p.description}};
+    if (HasRange(p.type)) {
+      e["min"] = p.min;
+      e["max"] = p.max;
+    }
+    if (!p.choices.empty()) e["choices"] = p.choices;
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+std::string ParamTableMarkdown() {
+  std::ostringstream md;
+  md << "# Scene file reference\n\n"
+     << "Generated by `bleedsim scene --markdown` from the engine's parameter table; do not edit.\n\n"
+     << "A scene is one JSON object. Units are SI. Unknown keys are an error naming their JSON "
+     << "pointer. The stage sections `skin`, `adsorption` and `hardening` switch their stage on "
+     << "when present (unless `\"enabled\": false`) and off when absent; keys they omit take the "
+     << "defaults below. `fluid`, `gravity`, `domain` and `time` always take defaults for what they "
+     << "omit. `*` stands for an index into the `blocks` list. `bleedsim scene --print-default` "
+     << "prints the built-in default scene with every key.\n\n"
+     << "| key | type | default | unit | range | description |\n"
+     << "|---|---|---|---|---|---|\n";
+  for (const auto& p : ParamTable()) {
+    std::string range;
+    if (HasRange(p.type)) {
+      std::ostringstream r;
+      r << "[" << p.min << ", " << p.max << "]";
+      range = r.str();
+    } else if (!p.choices.empty()) {
+      for (std::size_t i = 0; i < p.choices.size(); ++i) {
+        range += (i ? " \\| " : "") + std::string("`") + p.choices[i] + "`";
+      }
+    }
+    const std::string def = p.default_value.is_null() ? "required" : p.default_value.dump();
+    md << "| `" << p.pointer << "` | " << TypeName(p.type) << " | `" << def << "` | " << p.unit
+       << " | " << range << " | " << p.description << " |\n";
+  }
+  return md.str();
+}
+
+}  // namespace bleedsim

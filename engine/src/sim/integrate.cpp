@@ -1,0 +1,141 @@
+// Time integration: the adaptive step of DESIGN §5 (CFL, force and stage limits, exact frame
+// times), symplectic Euler, the skin's no-penetration guard and the domain's boundaries.
+#include "sph/stages.h"
+
+#include "core/parallel.h"
+
+#include <bleedsim/errors.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace bleedsim::detail {
+
+void UpdateSkinContact(SimState& s, std::size_t i, bool project) {
+  auto& ps = s.ps;
+  const SkinSample q = s.skin->Query(ps.x[i]);
+  if (!q.near) {
+    ps.side[i] = 0;
+    ps.skin_d[i] = static_cast<float>(s.skin->Band());
+    return;
+  }
+  double d;
+  Eigen::Vector3d n;
+  if (q.on_rim) {
+    // Around an open sheet's edge the particle may change sides.
+    ps.side[i] = q.distance >= 0 ? 1 : -1;
+    d = std::abs(q.distance);
+    n = q.normal;
+  } else {
+    if (s.skin->IsClosed()) ps.side[i] = 1;
+    else if (ps.side[i] == 0) ps.side[i] = q.distance >= 0 ? 1 : -1;
+    d = ps.side[i] * q.distance;
+    n = ps.side[i] * q.normal;
+  }
+  if (project && d < s.min_skin_distance) {
+    // Move the particle back out along the normal and take away its velocity into the skin.
+    ps.x[i] += (s.min_skin_distance - d) * n;
+    const double vn = ps.v[i].dot(n);
+    if (vn < 0) ps.v[i] -= vn * n;
+    d = s.min_skin_distance;
+  }
+  ps.skin_d[i] = static_cast<float>(d);
+  ps.skin_n[i] = n.cast<float>();
+}
+
+void Integrate::Run(SimState& s) {
+  auto& ps = s.ps;
+  const std::size_t n = ps.Size();
+  const Eigen::Vector3f g = s.scene.gravity.cast<float>();
+  struct Extremes {
+    double v2 = 0, a2 = 0;
+  };
+  const Extremes ex = ParallelReduce(
+      "integrate_extremes", n, Extremes{},
+      [&](std::size_t i) {
+        if (s.IsFrozen(i)) return Extremes{};
+        return Extremes{ps.v[i].squaredNorm(), double((ps.a[i] + g).squaredNorm())};
+      },
+      [](Extremes a, Extremes b) { return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)}; });
+
+  // Step: CFL on the fastest particle and the sound speed, the force limit, the stages' limits.
+  double dt = s.scene.time.max_dt;
+  dt = std::min(dt, s.scene.time.cfl * s.spacing / (s.sound_speed + std::sqrt(ex.v2)));
+  if (ex.a2 > 0) dt = std::min(dt, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
+  dt = std::min(dt, s.stage_dt_limit);
+  // Land exactly on the frame time; split the last stretch evenly rather than leave a sliver.
+  const double remaining = s.t_limit - s.t;
+  if (dt >= remaining) dt = remaining;
+  else if (dt > 0.5 * remaining) dt = 0.5 * remaining;
+  s.dt = dt;
+
+  std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
+  ParallelFor("integrate", n, [&](std::size_t i) {
+    if (s.IsFrozen(i)) {
+      ps.v[i].setZero();
+      return;
+    }
+    ps.v[i] += dt * (ps.a[i] + g).cast<double>();
+    ps.x[i] += dt * ps.v[i];
+    if (!ps.x[i].allFinite() || !ps.v[i].allFinite()) {
+      std::size_t cur = bad.load();
+      while (i < cur && !bad.compare_exchange_weak(cur, i)) {
+      }
+    }
+  });
+  if (bad.load() != std::numeric_limits<std::size_t>::max()) {
+    const std::size_t i = bad.load();
+    throw DivergenceError(s.step, ps.id[i],
+                          "diverged at step " + std::to_string(s.step) + " (t = " +
+                              std::to_string(s.t) + " s): particle " + std::to_string(ps.id[i]) +
+                              " has a NaN or infinite position or velocity");
+  }
+
+  leaving_.assign(n, 0);
+  const auto& dom = s.scene.domain;
+  ParallelFor("integrate_boundary", n, [&](std::size_t i) {
+    if (s.skin) UpdateSkinContact(s, i, true);
+    for (int a = 0; a < 3; ++a) {
+      double& x = ps.x[i][a];
+      if (dom.boundary[a] == AxisBoundary::kWall) {
+        // Walls keep particles half a spacing inside, like the skin, and stop outward motion.
+        const double lo = dom.min[a] + s.min_skin_distance, hi = dom.max[a] - s.min_skin_distance;
+        if (x < lo) {
+          x = lo;
+          ps.v[i][a] = std::max(ps.v[i][a], 0.0);
+        } else if (x > hi) {
+          x = hi;
+          ps.v[i][a] = std::min(ps.v[i][a], 0.0);
+        }
+        continue;
+      }
+      if (x >= dom.min[a] && x <= dom.max[a]) continue;
+      switch (dom.boundary[a]) {
+        case AxisBoundary::kOpen: leaving_[i] = 1; break;
+        case AxisBoundary::kWall:
+          break;
+        case AxisBoundary::kPeriodic: {
+          const double len = dom.max[a] - dom.min[a];
+          x = dom.min[a] + std::fmod(std::fmod(x - dom.min[a], len) + len, len);
+          break;
+        }
+      }
+    }
+  });
+}
+
+void NeighborSearch::Run(SimState& s) {
+  if (s.step % kReorderInterval == 0) {
+    // Keep memory order close to space order: all columns move together.
+    s.grid.Sort(s.ps.x);
+    s.ps.Permute(s.grid.MortonOrder());
+  }
+  s.grid.Build(s.ps.x);
+  for (auto& a : s.ps.a) a.setZero();
+  s.stage_dt_limit = std::numeric_limits<double>::infinity();
+}
+
+}  // namespace bleedsim::detail

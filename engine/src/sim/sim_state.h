@@ -1,0 +1,82 @@
+// The state one step works on: particles, skin, grid, constants and counters of a simulation.
+#pragma once
+
+#include "neighbors/hash_grid.h"
+#include "sph/kernels.h"
+#include "sph/wall_tables.h"
+
+#include <bleedsim/particles.h>
+#include <bleedsim/scene.h>
+#include <bleedsim/skin.h>
+
+#include <limits>
+#include <memory>
+#include <optional>
+
+namespace bleedsim::detail {
+
+struct SimState {
+  SimState(const Scene& s, double h_in)
+      : scene(s), kernels(h_in), grid(s.domain.min, s.domain.max, s.domain.boundary, h_in) {}
+
+  const Scene& scene;
+  ParticleStore ps;
+  std::shared_ptr<const Skin> skin;      // nullptr without a skin
+  KernelsMueller2003 kernels;
+  std::optional<WallTables> wall;        // set when there is a skin
+  HashGrid grid;
+
+  double spacing = 0.0;                  // m
+  double h = 0.0;                        // support radius, m
+  double mass = 0.0;                     // kg per particle
+  double rho0 = 0.0;                     // kg/m³
+  double sound_speed = 0.0;              // m/s
+  double min_skin_distance = 0.0;        // particles keep at least this far from the skin, m
+
+  double t = 0.0;                        // s
+  double dt = 0.0;                       // s, of the step being taken
+  double t_limit = 0.0;                  // the step must not pass this time
+  long step = 0;
+  double stage_dt_limit = std::numeric_limits<double>::infinity();  // stages may lower it
+
+  std::size_t emitted = 0;
+  std::size_t removed = 0;
+  double bled_volume = 0.0;
+  std::uint32_t next_id = 0;
+
+  /// @brief Calls fn(d, n) for every boundary within the kernel radius of particle i: the skin
+  /// (d from the particle's side) and the domain's wall faces; n points toward the particle.
+  template <class Fn>
+  void ForEachBoundary(std::size_t i, Fn&& fn) const {
+    if (skin && ps.side[i] != 0 && ps.skin_d[i] < h) {
+      fn(static_cast<double>(ps.skin_d[i]), Eigen::Vector3d(ps.skin_n[i].cast<double>()));
+    }
+    if (!any_wall) return;
+    for (int a = 0; a < 3; ++a) {
+      if (scene.domain.boundary[a] != AxisBoundary::kWall) continue;
+      const double lo = ps.x[i][a] - scene.domain.min[a], hi = scene.domain.max[a] - ps.x[i][a];
+      if (lo < h) fn(lo, Eigen::Vector3d(Eigen::Vector3d::Unit(a)));
+      if (hi < h) fn(hi, Eigen::Vector3d(-Eigen::Vector3d::Unit(a)));
+    }
+  }
+  bool any_wall = false;                 // some domain axis is a wall
+
+  /// @brief Whether particle i no longer moves (congealed scab, when freezing is on).
+  bool IsFrozen(std::size_t i) const {
+    return freeze_threshold < std::numeric_limits<float>::infinity() &&
+           ps.timer[i] >= freeze_threshold;
+  }
+  float freeze_threshold = std::numeric_limits<float>::infinity();
+};
+
+/// @brief One stage of the step pipeline (DESIGN §2). Stages are created by name from the scene
+/// in stage_registry.cpp; a stage the scene does not need is never created.
+class Stage {
+ public:
+  virtual ~Stage() = default;
+  /// @brief The stage's name in stats (`neighbors`, `density`, ...).
+  virtual const char* Name() const = 0;
+  virtual void Run(SimState& s) = 0;
+};
+
+}  // namespace bleedsim::detail

@@ -1,0 +1,57 @@
+// The one registry of stages: which stages a scene needs, and each stage created by name.
+#include "sim/stage_registry.h"
+
+#include "sph/stages.h"
+
+#include <bleedsim/errors.h>
+
+#include <functional>
+#include <map>
+
+namespace bleedsim::detail {
+
+std::vector<std::string> StageNamesFor(const Scene& scene) {
+  std::vector<std::string> names = {"neighbors", "density", "pressure"};
+  if (scene.fluid.viscosity > 0 || scene.hardening.enabled) names.push_back("viscosity");
+  if (scene.fluid.surface_tension > 0) names.push_back("surface_tension");
+  if (scene.adsorption.enabled && scene.skin.enabled) names.push_back("adsorption");
+  names.push_back("integrate");
+  if (scene.hardening.enabled) names.push_back("hardening");
+  return names;
+}
+
+std::unique_ptr<Stage> CreateStage(const std::string& name, const SimState& s) {
+  using Factory = std::function<std::unique_ptr<Stage>(const SimState&)>;
+  static const std::map<std::string, Factory> kFactories = {
+      {"neighbors", [](const SimState&) { return std::make_unique<NeighborSearch>(); }},
+      {"density", [](const SimState&) { return std::make_unique<DensityMueller2003>(); }},
+      {"pressure",
+       [](const SimState& st) -> std::unique_ptr<Stage> {
+         const auto& f = st.scene.fluid;
+         const double c2 = st.sound_speed * st.sound_speed;
+         if (f.pressure == "mcg03") {
+           return std::make_unique<PressureMueller2003>(f.stiffness > 0 ? f.stiffness : c2);
+         }
+         if (f.pressure == "tait") return std::make_unique<PressureTait>(st.rho0 * c2 / 7.0);
+         throw InputError("/fluid/pressure: no pressure model named '" + f.pressure + "'");
+       }},
+      {"viscosity", [](const SimState&) { return std::make_unique<ViscosityUeda>(); }},
+      {"surface_tension",
+       [](const SimState& st) {
+         return std::make_unique<SurfaceTensionMueller2003>(st.scene.fluid.surface_tension,
+                                                            st.scene.skin.wetting);
+       }},
+      {"adsorption",
+       [](const SimState& st) { return std::make_unique<AdsorptionUeda>(st.scene.adsorption); }},
+      {"integrate", [](const SimState&) { return std::make_unique<Integrate>(); }},
+      {"hardening",
+       [](const SimState& st) {
+         return std::make_unique<HardeningUeda>(st.scene.hardening, st.scene.fluid.viscosity);
+       }},
+  };
+  const auto it = kFactories.find(name);
+  if (it == kFactories.end()) throw Error("no stage named '" + name + "'");
+  return it->second(s);
+}
+
+}  // namespace bleedsim::detail

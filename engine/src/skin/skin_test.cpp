@@ -1,0 +1,148 @@
+// Skin distance field against closed forms and brute force, and mesh errors.
+#include <bleedsim/errors.h>
+#include <bleedsim/skin.h>
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+namespace bleedsim {
+namespace {
+
+SkinParams Shape(const std::string& shape, std::vector<double> size = {}) {
+  SkinParams p;
+  p.enabled = true;
+  p.shape = shape;
+  p.size = std::move(size);
+  return p;
+}
+
+// Exact unsigned distance from p to the mesh, over every triangle.
+double BruteForceDistance(const TriangleMesh& m, const Eigen::Vector3d& p) {
+  double best = 1e30;
+  for (const auto& t : m.triangles) {
+    const Eigen::Vector3d a = m.vertices[t[0]].cast<double>(), b = m.vertices[t[1]].cast<double>(),
+                          c = m.vertices[t[2]].cast<double>();
+    // Sample-free closest point: project on the plane, clamp to edges when outside.
+    const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+    const Eigen::Vector3d q = p - n.dot(p - a) * n;
+    auto inside = [&](const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
+      return (v - u).cross(q - u).dot(n) >= 0;
+    };
+    double d;
+    if (inside(a, b) && inside(b, c) && inside(c, a)) {
+      d = std::abs(n.dot(p - a));
+    } else {
+      d = 1e30;
+      for (auto [u, v] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}}) {
+        const double s = std::clamp((p - u).dot(v - u) / (v - u).squaredNorm(), 0.0, 1.0);
+        d = std::min(d, (p - (u + s * (v - u))).norm());
+      }
+    }
+    best = std::min(best, d);
+  }
+  return best;
+}
+
+TEST(Skin, PlaneDistanceIsHeightAndNormalIsUp) {
+  Skin skin(MakeSkinMesh(Shape("plane", {0.1, 0.1}), "."), 0.002, 0.008);
+  EXPECT_FALSE(skin.IsClosed());
+  for (double y : {-0.005, -0.001, 0.0005, 0.003, 0.006}) {
+    const SkinSample q = skin.Query({0.01, y, -0.02});
+    ASSERT_TRUE(q.near) << y;
+    EXPECT_NEAR(q.distance, y, 1e-9);
+    EXPECT_NEAR(q.normal.y(), 1.0, 1e-9);
+    EXPECT_FALSE(q.on_rim);
+  }
+  EXPECT_FALSE(skin.Query({0.0, 0.05, 0.0}).near);
+  // Beyond the sheet's edge the closest point is on its rim.
+  const SkinSample rim = skin.Query({0.053, 0.001, 0.0});
+  ASSERT_TRUE(rim.near);
+  EXPECT_TRUE(rim.on_rim);
+  EXPECT_NEAR(std::abs(rim.distance), std::hypot(0.003, 0.001), 1e-9);
+}
+
+TEST(Skin, SphereDistanceMatchesRadiusWithinFaceting) {
+  const double r = 0.03;
+  Skin skin(MakeSkinMesh(Shape("sphere", {r}), "."), 0.002, 0.008);
+  EXPECT_TRUE(skin.IsClosed());
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(-1, 1), d(-0.005, 0.005);
+  for (int k = 0; k < 500; ++k) {
+    const Eigen::Vector3d dir = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const double want = d(rng);
+    const SkinSample q = skin.Query((r + want) * dir);
+    ASSERT_TRUE(q.near);
+    EXPECT_NEAR(q.distance, want, 2e-5);  // icosphere faceting at r = 3 cm is 10 µm
+    EXPECT_GT(q.normal.dot(dir), 0.999);
+  }
+  // Deep inside, outside the band, the sign is still known.
+  EXPECT_LT(skin.Query(Eigen::Vector3d::Zero()).distance, 0.0);
+}
+
+TEST(Skin, ForearmMatchesBruteForce) {
+  const TriangleMesh mesh = MakeSkinMesh(Shape("forearm"), ".");
+  Skin skin(mesh, 0.002, 0.008);
+  EXPECT_TRUE(skin.IsClosed());
+  std::mt19937 rng(2);
+  // The cylinder part runs from x0 to x1; domes close it.
+  const double x0 = -0.13 + 0.021, x1 = 0.13 - 0.038;
+  std::uniform_real_distribution<double> ux(x0, x1), uphi(0, 6.283), ud(-0.005, 0.006);
+  int checked = 0;
+  for (int k = 0; k < 300; ++k) {
+    const double x = ux(rng), phi = uphi(rng);
+    const double s = (x - x0) / (x1 - x0);
+    const double ay = 0.021 + s * 0.017, az = 0.030 + s * 0.015;
+    const Eigen::Vector3d surface(x, ay * std::sin(phi), az * std::cos(phi));
+    const Eigen::Vector3d outward = Eigen::Vector3d(0, std::sin(phi) / ay, std::cos(phi) / az).normalized();
+    const Eigen::Vector3d p = surface + ud(rng) * outward;
+    const SkinSample q = skin.Query(p);
+    if (!q.near) continue;
+    ++checked;
+    // Exact near the skin, where particles are; within 1 % deeper inside.
+    const double want = BruteForceDistance(mesh, p);
+    EXPECT_NEAR(std::abs(q.distance), want, want < 0.002 ? 1e-6 : 0.01 * want) << p.transpose();
+  }
+  EXPECT_GT(checked, 250);
+}
+
+TEST(Skin, BadMeshesAreClearErrors) {
+  TriangleMesh empty;
+  EXPECT_THROW(Skin(empty, 0.002, 0.008), MeshError);
+  TriangleMesh flat;
+  flat.vertices = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
+  flat.triangles = {{0, 1, 2}};
+  EXPECT_THROW(Skin(flat, 0.002, 0.008), MeshError);
+  TriangleMesh huge = MakeSkinMesh(Shape("plane", {0.1, 0.1}), ".");
+  for (auto& v : huge.vertices) v *= 1e4f;
+  EXPECT_THROW(Skin(huge, 1e-4, 4e-4), MeshError);
+
+  SkinParams missing = Shape("plane");
+  missing.mesh = "no_such_mesh.obj";
+  EXPECT_THROW(MakeSkinMesh(missing, "/nonexistent"), MeshError);
+  const auto garbage = std::filesystem::temp_directory_path() / "bleedsim_garbage.obj";
+  std::ofstream(garbage) << "this is not a mesh\n";
+  SkinParams bad = Shape("plane");
+  bad.mesh = garbage.string();
+  EXPECT_THROW(MakeSkinMesh(bad, "."), MeshError);
+}
+
+TEST(Skin, ReadsObjFilesWithTransform) {
+  const auto path = std::filesystem::temp_directory_path() / "bleedsim_quad.obj";
+  std::ofstream(path) << "v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nf 1 4 3\nf 1 3 2\n";
+  SkinParams p = Shape("plane");
+  p.mesh = path.string();
+  p.transform.scale = 0.05;
+  p.transform.translate = {0, 0.01, 0};
+  Skin skin(MakeSkinMesh(p, "."), 0.002, 0.008);
+  const SkinSample q = skin.Query({0.0, 0.013, 0.0});
+  ASSERT_TRUE(q.near);
+  EXPECT_NEAR(q.distance, 0.003, 1e-7);
+}
+
+}  // namespace
+}  // namespace bleedsim

@@ -1,0 +1,158 @@
+// Stage physics in small set-ups: adsorption (eq. 3), hardening curve and layers, guards.
+#include "sph/stages.h"
+
+#include <bleedsim/errors.h>
+#include <bleedsim/simulation.h>
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+
+namespace bleedsim {
+namespace {
+
+using nlohmann::json;
+
+TEST(Adsorption, AccelerationFollowsEquation3WithinTheCutoff) {
+  AdsorptionParams p{true, 2.5e-18, -0.002, 20.0, 0.004};
+  for (double d : {0.0005, 0.001, 0.002, 0.0035}) {
+    EXPECT_NEAR(detail::AdsorptionUeda::Acceleration(p, d), p.k / std::pow(d - p.d_adsorb, 7) + p.a_adsorb, 1e-9);
+  }
+  EXPECT_EQ(detail::AdsorptionUeda::Acceleration(p, 0.0041), 0.0);
+  // Bounded at the skin when d_adsorb < 0.
+  EXPECT_LT(detail::AdsorptionUeda::Acceleration(p, 0.0), 1e3);
+}
+
+TEST(Adsorption, PullsAParticleTowardTheSkinAlongItsNormal) {
+  // One particle 2 mm above a plane tilted by 30°, no gravity: its first step's velocity change
+  // is −a(d)·dt·n.
+  json doc = {{"skin", {{"shape", "plane"}, {"transform", {{"rotate_deg", {30, 0, 0}}}}}},
+              {"fluid", {{"surface_tension", 0.0}, {"viscosity", 0.0}}},
+              {"adsorption", json::object()},
+              {"gravity", {0, 0, 0}},
+              {"blocks", {{{"min", {-0.0005, 0.0015, -0.0005}}, {"max", {0.0005, 0.0025, 0.0005}}}}}};
+  // Place the particle on the rotated plane's normal.
+  const Eigen::Vector3d n = Eigen::AngleAxisd(M_PI / 6, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d c = 0.002 * n;
+  doc["blocks"][0]["min"] = {c.x() - 0.0005, c.y() - 0.0005, c.z() - 0.0005};
+  doc["blocks"][0]["max"] = {c.x() + 0.0005, c.y() + 0.0005, c.z() + 0.0005};
+  Simulation sim(LoadScene(doc));
+  ASSERT_EQ(sim.Particles().Size(), 1u);
+  sim.Step(1e-4);
+  const double dt = sim.Time();
+  const double a = detail::AdsorptionUeda::Acceleration(sim.GetScene().adsorption, 0.002);
+  const Eigen::Vector3d dv = sim.Particles().v[0];
+  EXPECT_NEAR(dv.dot(n), -a * dt, 1e-3 * a * dt);
+  EXPECT_LT((dv - dv.dot(n) * n).norm(), 1e-6 * a * dt);
+}
+
+TEST(Hardening, CurveRisesFromFreshToCongealed) {
+  HardeningParams p;
+  p.enabled = true;
+  p.t_start = 100;
+  p.t_congealed = 300;
+  p.mu_congealed = 3.5;
+  const double fresh = 0.0035;
+  EXPECT_DOUBLE_EQ(detail::HardeningUeda::Viscosity(p, fresh, 0), fresh);
+  EXPECT_DOUBLE_EQ(detail::HardeningUeda::Viscosity(p, fresh, 100), fresh);
+  EXPECT_NEAR(detail::HardeningUeda::Viscosity(p, fresh, 200), 0.5 * (fresh + 3.5), 1e-12);
+  EXPECT_DOUBLE_EQ(detail::HardeningUeda::Viscosity(p, fresh, 300), 3.5);
+  EXPECT_DOUBLE_EQ(detail::HardeningUeda::Viscosity(p, fresh, 1000), 3.5);
+  p.curve = "loglinear";
+  EXPECT_NEAR(detail::HardeningUeda::Viscosity(p, fresh, 200), std::sqrt(fresh * 3.5), 1e-12);
+  EXPECT_NEAR(HardeningValue(150, p), 0.25, 1e-12);
+  EXPECT_EQ(HardeningValue(50, p), 0.0);
+  EXPECT_EQ(HardeningValue(400, p), 1.0);
+}
+
+TEST(Hardening, SlabHasSurfaceOnTopSubsurfaceBelowAndInteriorAtTheSkin) {
+  // A 12-layer slab on a plane, periodic sideways: an infinite film. Rows within one kernel
+  // radius (two spacings) of the top row are subsurface.
+  const double dx = 0.001;
+  json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},
+              {"hardening", json::object()},
+              {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
+                          {"boundary", {"periodic", "open", "periodic"}}}},
+              {"blocks", {{{"min", {-0.006, 0.0, -0.006}}, {"max", {0.006, 12 * dx, 0.006}}}}}};
+  Simulation sim(LoadScene(doc));
+  sim.UpdateDerived();
+  const auto& ps = sim.Particles();
+  int checked[3] = {0, 0, 0};
+  for (std::size_t i = 0; i < ps.Size(); ++i) {
+    const int row = static_cast<int>(std::floor(ps.x[i].y() / dx));  // 0 at the skin, 11 on top
+    if (row == 11) {
+      EXPECT_EQ(ps.layer[i], Layer::kSurface) << ps.x[i].transpose();
+      ++checked[0];
+    } else if (row == 10) {
+      EXPECT_EQ(ps.layer[i], Layer::kSubsurface) << ps.x[i].transpose();
+      ++checked[1];
+    } else if (row <= 8) {
+      EXPECT_EQ(ps.layer[i], Layer::kInterior) << ps.x[i].transpose();
+      ++checked[2];
+    }
+  }
+  EXPECT_EQ(checked[0], 144);
+  EXPECT_EQ(checked[1], 144);
+  EXPECT_EQ(checked[2], 9 * 144);
+}
+
+TEST(Hardening, SurfaceTimersRunFastestAndSetMu) {
+  const double dx = 0.001;
+  json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},
+              {"hardening", {{"t_start", 0.001}, {"t_congealed", 1.0}, {"mu_congealed", 0.35}, {"freeze_congealed", false}}},
+              {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
+                          {"boundary", {"periodic", "open", "periodic"}}}},
+              {"blocks", {{{"min", {-0.006, 0.0, -0.006}}, {"max", {0.006, 8 * dx, 0.006}}}}}};
+  Simulation sim(LoadScene(doc));
+  for (int k = 0; k < 3; ++k) sim.AdvanceFrame();
+  const auto& ps = sim.Particles();
+  double t_surface = 0, t_interior = 0;
+  for (std::size_t i = 0; i < ps.Size(); ++i) {
+    EXPECT_NEAR(ps.mu[i], detail::HardeningUeda::Viscosity(sim.GetScene().hardening, 0.0035, ps.timer[i]), 1e-6);
+    EXPECT_LE(ps.timer[i], sim.Time() * 1.000001);
+    if (ps.layer[i] == Layer::kSurface) t_surface = std::max<double>(t_surface, ps.timer[i]);
+    if (ps.layer[i] == Layer::kInterior) t_interior = std::max<double>(t_interior, ps.timer[i]);
+  }
+  EXPECT_GT(t_surface, 0.9 * sim.Time());
+  EXPECT_LT(t_interior, t_surface);
+}
+
+TEST(Simulation, FramesLandExactlyOnFrameTimes) {
+  json doc = {{"fluid", {{"surface_tension", 0.0}}},
+              {"time", {{"fps", 7.0}}},
+              {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}};
+  Simulation sim(LoadScene(doc));
+  for (long k = 1; k <= 3; ++k) {
+    const FrameStats st = sim.AdvanceFrame();
+    EXPECT_DOUBLE_EQ(st.sim_time, static_cast<double>(k) / 7.0);
+    EXPECT_EQ(st.frame, k);
+    EXPECT_GT(st.steps, 0);
+    EXPECT_LE(st.dt_min, st.dt_mean);
+  }
+  EXPECT_EQ(sim.StageNames(), (std::vector<std::string>{"neighbors", "density", "pressure", "viscosity", "integrate"}));
+}
+
+TEST(Simulation, OpenDomainRemovesAndCountsLeavingParticles) {
+  json doc = {{"fluid", {{"surface_tension", 0.0}}},
+              {"domain", {{"min", {-0.01, -0.01, -0.01}}, {"max", {0.01, 0.01, 0.01}}}},
+              {"blocks", {{{"min", {-0.002, -0.002, -0.002}}, {"max", {0.002, 0.002, 0.002}}}}}};
+  Simulation sim(LoadScene(doc));
+  const std::size_t n0 = sim.Particles().Size();
+  FrameStats st;
+  while (sim.Time() < 0.2) st = sim.AdvanceFrame();  // falls 0.2 m: out of the box
+  EXPECT_EQ(st.particles, 0u);
+  EXPECT_EQ(st.removed, n0);
+  EXPECT_EQ(st.emitted, n0);
+}
+
+TEST(Simulation, CancelsBetweenStages) {
+  json doc = {{"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}};
+  Simulation sim(LoadScene(doc));
+  sim.SetInterrupter([] { return true; });
+  EXPECT_THROW(sim.AdvanceFrame(), Cancelled);
+}
+
+}  // namespace
+}  // namespace bleedsim

@@ -1,0 +1,65 @@
+// Pressure: the equations of state of Müller et al. 2003 (p = k(ρ − ρ0), eq. 12) and of Becker &
+// Teschner 2007 (Tait, p = B((ρ/ρ0)^7 − 1), eq. 6), and the symmetric pressure force with the
+// spiky kernel (Monaghan 1992, eq. 3.3; kernel of Müller et al. 2003, eq. 21), with Monaghan's
+// artificial viscosity.
+#include "sph/stages.h"
+
+#include "core/parallel.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace bleedsim::detail {
+namespace {
+
+// Negative pressures are clamped to zero: the free surface would otherwise pull particles into
+// clumps (tensile instability); cohesion comes from surface tension and adsorption instead.
+template <class Eos>
+void PressureForce(SimState& s, Eos eos, double alpha) {
+  auto& ps = s.ps;
+  const std::size_t n = ps.Size();
+  ParallelFor("pressure_eos", n, [&](std::size_t i) {
+    ps.p[i] = static_cast<float>(std::max(0.0, eos(static_cast<double>(ps.rho[i]))));
+  });
+  ParallelFor("pressure_force", n, [&](std::size_t i) {
+    if (s.IsFrozen(i)) return;
+    const double pi_rho2 = ps.p[i] / (double(ps.rho[i]) * ps.rho[i]);
+    Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+    for (const std::uint32_t j : s.grid.Neighbors(i)) {
+      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
+      const double r2 = r.squaredNorm();
+      double pair = ps.p[i] / (double(ps.rho[i]) * ps.rho[i]) + ps.p[j] / (double(ps.rho[j]) * ps.rho[j]);
+      // Artificial viscosity of approaching pairs, Monaghan 1992 eq. (4.1), as in Becker &
+      // Teschner 2007 eq. (10): it damps the acoustic noise that blood's small viscosity cannot.
+      const double vr = (ps.v[i] - ps.v[j]).dot(r);
+      if (vr < 0.0 && alpha > 0.0) {
+        pair += alpha * s.sound_speed * s.spacing * (-vr) /
+                (0.5 * (ps.rho[i] + ps.rho[j]) * (r2 + 0.01 * s.spacing * s.spacing));
+      }
+      acc -= s.mass * pair * s.kernels.SpikyGrad(r, r2);
+    }
+    // Mirrored pressure on the boundaries' virtual lattice: pushes along the outward normal.
+    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
+      acc -= 2.0 * pi_rho2 * s.wall->Get(WallTables::kSpikyGradNormal, d) * normal;
+    });
+    ps.a[i] += acc.cast<float>();
+  });
+}
+
+}  // namespace
+
+void PressureMueller2003::Run(SimState& s) {
+  const double k = k_, rho0 = s.rho0;
+  PressureForce(s, [k, rho0](double rho) { return k * (rho - rho0); }, s.scene.fluid.artificial_viscosity);
+}
+
+void PressureTait::Run(SimState& s) {
+  const double b = b_, rho0 = s.rho0;
+  PressureForce(s, [b, rho0](double rho) {
+    const double r = rho / rho0;
+    const double r2 = r * r;
+    return b * (r2 * r2 * r2 * r - 1.0);
+  }, s.scene.fluid.artificial_viscosity);
+}
+
+}  // namespace bleedsim::detail

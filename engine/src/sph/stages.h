@@ -1,0 +1,123 @@
+// The stages of one step. Each class is one published method; the .cpp cites its equations.
+#pragma once
+
+#include "sim/sim_state.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace bleedsim::detail {
+
+/// @brief Rebuilds the neighbour grid; reorders all columns along the Morton curve every
+/// kReorderInterval steps; clears accelerations.
+class NeighborSearch final : public Stage {
+ public:
+  static constexpr long kReorderInterval = 16;
+  const char* Name() const override { return "neighbors"; }
+  void Run(SimState& s) override;
+};
+
+/// @brief ρ_i = Σ_j m W_poly6 [MCG03 eq. 3], with the skin's share.
+class DensityMueller2003 final : public Stage {
+ public:
+  const char* Name() const override { return "density"; }
+  void Run(SimState& s) override;
+};
+
+/// @brief p = k(ρ − ρ0) [MCG03 eq. 12] and the symmetric spiky pressure force.
+class PressureMueller2003 final : public Stage {
+ public:
+  explicit PressureMueller2003(double k) : k_(k) {}
+  const char* Name() const override { return "pressure"; }
+  void Run(SimState& s) override;
+
+ private:
+  double k_;
+};
+
+/// @brief Tait p = B((ρ/ρ0)^γ − 1), γ = 7, B = ρ0 c²/γ [Becker & Teschner 2007].
+class PressureTait final : public Stage {
+ public:
+  explicit PressureTait(double b) : b_(b) {}
+  const char* Name() const override { return "pressure"; }
+  void Run(SimState& s) override;
+
+ private:
+  double b_;
+};
+
+/// @brief Explicit viscosity of [UOF] eq. (4) with per-particle μ, symmetrised.
+class ViscosityUeda final : public Stage {
+ public:
+  const char* Name() const override { return "viscosity"; }
+  void Run(SimState& s) override;
+};
+
+/// @brief Colour-field surface tension [MCG03 §4.4] with CSF curvature [Brackbill 1992].
+class SurfaceTensionMueller2003 final : public Stage {
+ public:
+  /// @brief |∇c|·h above which a particle is on the free surface and feels the force.
+  static constexpr double kSurfaceThreshold = 0.5;
+  /// @brief |∇c|·h above which a neighbour's normal is defined enough to enter the curvature.
+  static constexpr double kNormalThreshold = 0.5;
+  /// @brief Fewer neighbours than this: a droplet too small to have a curvature.
+  static constexpr std::size_t kMinNeighbors = 6;
+  SurfaceTensionMueller2003(double sigma, double wetting) : sigma_(sigma), wetting_(wetting) {}
+  const char* Name() const override { return "surface_tension"; }
+  void Run(SimState& s) override;
+
+ private:
+  double sigma_;
+  double wetting_;
+  std::vector<Eigen::Vector3f> normals_;
+};
+
+/// @brief Van der Waals adsorption toward the skin, [UOF] eq. (3).
+class AdsorptionUeda final : public Stage {
+ public:
+  explicit AdsorptionUeda(const AdsorptionParams& p) : p_(p) {}
+  const char* Name() const override { return "adsorption"; }
+  void Run(SimState& s) override;
+  /// @brief |a| of eq. (3) divided by ρ at distance d (0 beyond the cut-off), m/s².
+  static double Acceleration(const AdsorptionParams& p, double d);
+
+ private:
+  AdsorptionParams p_;
+};
+
+/// @brief Adaptive step and symplectic Euler; skin and domain boundaries; NaN guard.
+class Integrate final : public Stage {
+ public:
+  const char* Name() const override { return "integrate"; }
+  void Run(SimState& s) override;
+  /// @brief Particles flagged for removal by the open domain in the last Run().
+  std::vector<std::uint8_t>& Leaving() { return leaving_; }
+
+ private:
+  std::vector<std::uint8_t> leaving_;
+};
+
+/// @brief Hardening of [UOF] §2.3: layers by distance from the free surface, timers at the
+/// layer's rate, μ from the timer (fig. 1a).
+class HardeningUeda final : public Stage {
+ public:
+  /// @brief |∇c|·h above which a particle is on the free surface.
+  static constexpr double kSurfaceThreshold = 0.5;
+  /// @brief Density over ρ0 below which a particle's support is mostly empty: surface.
+  static constexpr double kSparseDensity = 0.6;
+  HardeningUeda(const HardeningParams& p, double mu_fresh) : p_(p), mu_fresh_(mu_fresh) {}
+  const char* Name() const override { return "hardening"; }
+  void Run(SimState& s) override;
+  /// @brief μ at timer value t (paper fig. 1a; linear or log-linear between the ends).
+  static double Viscosity(const HardeningParams& p, double mu_fresh, double timer);
+
+ private:
+  HardeningParams p_;
+  double mu_fresh_;
+  std::vector<std::uint8_t> surface_;
+};
+
+/// @brief Projects particles out of the skin and records d, n and side for the next forces.
+void UpdateSkinContact(SimState& s, std::size_t i, bool project);
+
+}  // namespace bleedsim::detail

@@ -1,0 +1,41 @@
+// Viscosity of eq. (4) in [UOF] (the Laplacian form of Müller et al. 2003, eq. 14) with a
+// per-particle μ, explicit. The pair coefficient is the mean (μ_i + μ_j)/2, so the pair forces
+// are equal and opposite and momentum is conserved. Against frozen scab a particle sees a
+// no-slip solid with its own μ; against the skin, a no-slip wall (wall_tables.h).
+#include "sph/stages.h"
+
+#include "core/parallel.h"
+
+#include <algorithm>
+
+namespace bleedsim::detail {
+
+void ViscosityUeda::Run(SimState& s) {
+  auto& ps = s.ps;
+  const std::size_t n = ps.Size();
+  const float mu_max = ParallelReduce(
+      "viscosity_max", n, 0.0f,
+      [&](std::size_t i) { return s.IsFrozen(i) ? 0.0f : ps.mu[i]; },
+      [](float a, float b) { return std::max(a, b); });
+  if (mu_max > 0) {
+    // Explicit viscous limit, dt ≤ 0.125 Δx² ρ0 / μ.
+    s.stage_dt_limit = std::min(s.stage_dt_limit, 0.125 * s.spacing * s.spacing * s.rho0 / mu_max);
+  }
+  ParallelFor("viscosity", n, [&](std::size_t i) {
+    if (s.IsFrozen(i)) return;
+    const double mu_i = ps.mu[i];
+    Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+    for (const std::uint32_t j : s.grid.Neighbors(i)) {
+      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
+      const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + ps.mu[j]);
+      acc += (mu_ij * s.mass / ps.rho[j] * s.kernels.ViscLaplacian(r.squaredNorm())) *
+             (ps.v[j] - ps.v[i]);
+    }
+    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d&) {
+      acc -= mu_i * s.wall->Get(WallTables::kViscLaplacian, d) * ps.v[i];
+    });
+    ps.a[i] += (acc / ps.rho[i]).cast<float>();
+  });
+}
+
+}  // namespace bleedsim::detail

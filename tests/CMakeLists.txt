@@ -1,0 +1,16 @@
+# Tests beyond the unit tests that sit beside their sources: the house checks and validation.
+add_test(NAME house.engine_purity COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/house/engine_purity_test.sh ${BLEEDSIM_SOURCE_DIR})
+add_test(NAME house.dockerfile COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/house/dockerfile_test.sh ${BLEEDSIM_SOURCE_DIR})
+add_test(NAME house.scripts COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/house/scripts_test.sh ${BLEEDSIM_SOURCE_DIR})
+set_tests_properties(house.engine_purity house.dockerfile house.scripts PROPERTIES LABELS unit)
+
+# Whole-run validation against the behaviour the method promises.
+add_executable(bleedsim_validation_tests validation/validation_test.cpp)
+target_link_libraries(bleedsim_validation_tests PRIVATE bleedsim::engine GTest::gtest_main bleedsim_warnings)
+target_compile_options(bleedsim_validation_tests PRIVATE -Wno-restrict)
+target_compile_definitions(bleedsim_validation_tests PRIVATE BLEEDSIM_SOURCE_DIR="${BLEEDSIM_SOURCE_DIR}")
+gtest_discover_tests(bleedsim_validation_tests PROPERTIES LABELS validation TIMEOUT 900 DISCOVERY_TIMEOUT 60)
+
+# The command line: exit codes, messages and output files.
+add_test(NAME cli.commands COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE:bleedsim> ${BLEEDSIM_SOURCE_DIR})
+set_tests_properties(cli.commands PROPERTIES LABELS unit TIMEOUT 300)

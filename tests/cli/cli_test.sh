@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# The bleedsim command line as a user meets it: exit codes, error messages, output files.
+#   cli_test.sh BLEEDSIM_BINARY REPO_ROOT
+set -u
+bin="$1"
+root="$2"
+tmp="$(mktemp -d)"
+trap 'rm -rf "${tmp}"' EXIT
+fail=0
+check() {  # check DESCRIPTION EXPECTED_EXIT COMMAND... ; stdout+stderr in ${tmp}/out
+  local what="$1" want="$2"
+  shift 2
+  "$@" >"${tmp}/out" 2>&1
+  local got=$?
+  if [[ "${got}" != "${want}" ]]; then
+    echo "FAIL: ${what}: exit ${got}, expected ${want}"
+    sed 's/^/    /' "${tmp}/out" | head -20
+    fail=1
+  fi
+}
+expect_text() {  # expect_text DESCRIPTION PATTERN
+  if ! grep -q -- "$2" "${tmp}/out"; then
+    echo "FAIL: $1: output lacks '$2'"
+    sed 's/^/    /' "${tmp}/out" | head -20
+    fail=1
+  fi
+}
+
+check "print-default" 0 "${bin}" scene --print-default
+cp "${tmp}/out" "${tmp}/default.json"
+expect_text "print-default has the skin" '"shape": "forearm"'
+expect_text "print-default has every section" '"hardening"'
+check "the printed default checks" 0 "${bin}" scene --check "${tmp}/default.json"
+
+echo '{"fluid": {"spacing": 0.001, "visocsity": 1}}' >"${tmp}/typo.json"
+check "unknown key exits 2" 2 "${bin}" scene --check "${tmp}/typo.json"
+expect_text "unknown key names its pointer" "/fluid/visocsity: unknown key"
+echo '{"fluid": {"spacing": -1}}' >"${tmp}/range.json"
+check "out of range exits 2" 2 "${bin}" scene --check "${tmp}/range.json"
+expect_text "out of range names the range" "/fluid/spacing: -1 is out of range \[2e-05, 0.05\]"
+echo '{"fluid": ' >"${tmp}/broken.json"
+check "broken JSON exits 2" 2 "${bin}" scene --check "${tmp}/broken.json"
+expect_text "broken JSON says so" "not valid JSON"
+echo '{"skin": {"mesh": "missing.obj"}, "blocks": [{"min": [0,0,0], "max": [0.002,0.002,0.002]}]}' >"${tmp}/mesh.json"
+check "missing mesh exits 2" 2 "${bin}" run "${tmp}/mesh.json" --out "${tmp}/m"
+expect_text "missing mesh is named" "missing.obj' cannot be read"
+check "bad --set exits 2" 2 "${bin}" run --out "${tmp}/s" --set 'fluid.pressure=tait'
+expect_text "bad --set explains quoting" "is not JSON"
+check "unknown --set key exits 2" 2 "${bin}" run --out "${tmp}/s" --set 'fluid.colour=1'
+expect_text "unknown --set key is named" "/fluid/colour: unknown key"
+check "no subcommand is bad usage" 2 "${bin}"
+
+# A short run writes stats.jsonl with DESIGN's names and one particle PLY per frame.
+check "run" 0 "${bin}" run "${root}/scenes/drop_on_plane.json" --out "${tmp}/run" --duration 0.1 --particles --threads 2
+lines=$(wc -l <"${tmp}/run/stats.jsonl")
+[[ "${lines}" == 3 ]] || { echo "FAIL: stats.jsonl has ${lines} lines, expected 3"; fail=1; }
+for key in frame sim_time wall_time steps dt_min dt_mean particles emitted removed bled_volume inside_skin \
+  density_error_mean density_error_max triangles stages neighbors density pressure integrate; do
+  grep -q "\"${key}\"" "${tmp}/run/stats.jsonl" || { echo "FAIL: stats.jsonl lacks ${key}"; fail=1; }
+done
+for f in 0 1 2 3; do
+  ply="${tmp}/run/particles_000${f}.ply"
+  [[ -f "${ply}" ]] || { echo "FAIL: ${ply} missing"; fail=1; continue; }
+  head -c 400 "${ply}" | grep -aq "property float hardening" || { echo "FAIL: ${ply} lacks hardening"; fail=1; }
+  head -c 400 "${ply}" | grep -aq "property uchar layer" || { echo "FAIL: ${ply} lacks layer"; fail=1; }
+done
+
+check "bench" 0 "${bin}" bench "${root}/scenes/drop_on_plane.json" --duration 0.02 --json
+for key in particles steps wall_s particle_steps_per_s realtime_factor bytes_per_particle stages; do
+  expect_text "bench reports ${key}" "\"${key}\""
+done
+
+if ((fail)); then exit 1; fi
+echo "cli: all checks passed"

@@ -1,0 +1,85 @@
+// Validation of whole runs: a resting drop, the overhanging film with and without adsorption,
+// and every scene file in scenes/ loads and steps.
+#include <bleedsim/simulation.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace bleedsim {
+namespace {
+
+using nlohmann::json;
+
+std::filesystem::path ScenesDir() { return std::filesystem::path(BLEEDSIM_SOURCE_DIR) / "scenes"; }
+
+json ReadScene(const std::string& name) {
+  std::ifstream in(ScenesDir() / name);
+  return json::parse(in);
+}
+
+// Particles within `reach` of the skin.
+std::size_t Held(const Simulation& sim, double reach) {
+  const auto& ps = sim.Particles();
+  std::size_t held = 0;
+  for (std::size_t i = 0; i < ps.Size(); ++i) {
+    const SkinSample q = sim.SkinField()->Query(ps.x[i]);
+    if (q.near && std::abs(q.distance) < reach) ++held;
+  }
+  return held;
+}
+
+TEST(Validation, RestingDropStaysOutsideTheSkinAndNearlyIncompressible) {
+  json doc = ReadScene("drop_on_plane.json");
+  Simulation sim(LoadScene(doc));
+  const std::size_t n0 = sim.Particles().Size();
+  FrameStats st;
+  while (sim.Time() < 0.5) {
+    st = sim.AdvanceFrame();
+    ASSERT_EQ(st.inside_skin, 0u) << "t = " << st.sim_time;
+  }
+  EXPECT_EQ(st.removed, 0u);
+  EXPECT_EQ(st.particles, n0);
+  EXPECT_LT(st.density_error_mean, 0.01);
+  EXPECT_LT(st.density_error_max, 0.01);
+}
+
+TEST(Validation, FilmUnderAnOverhangStaysWithAdsorptionAndFallsWithout) {
+  const double cutoff = LoadScene(ReadScene("overhang_film.json")).adsorption.cutoff;
+  double held[2] = {0, 0};
+  for (int with = 0; with < 2; ++with) {
+    json doc = ReadScene("overhang_film.json");
+    doc["adsorption"]["enabled"] = with == 1;
+    Simulation sim(LoadScene(doc));
+    const std::size_t n0 = sim.Particles().Size();
+    FrameStats st;
+    while (sim.Time() < 1.0) {
+      st = sim.AdvanceFrame();
+      ASSERT_EQ(st.inside_skin, 0u);
+    }
+    held[with] = static_cast<double>(Held(sim, cutoff + 0.001)) / static_cast<double>(n0);
+  }
+  EXPECT_LT(held[0], 0.05) << "without adsorption the film falls";
+  EXPECT_GT(held[1], 0.95) << "with adsorption the film stays for 1 s";
+}
+
+TEST(Validation, EverySceneFileLoadsAndSteps) {
+  int scenes = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(ScenesDir())) {
+    if (entry.path().extension() != ".json") continue;
+    ++scenes;
+    SCOPED_TRACE(entry.path().filename().string());
+    Scene scene = LoadSceneFile(entry.path().string());
+    Simulation sim(std::move(scene));
+    ASSERT_GT(sim.Particles().Size(), 0u);
+    for (int k = 0; k < 5; ++k) sim.Step(1.0);
+    for (const auto& x : sim.Particles().x) ASSERT_TRUE(x.allFinite());
+    const FrameStats st = sim.AdvanceFrame();
+    EXPECT_EQ(st.inside_skin, 0u);
+  }
+  EXPECT_GE(scenes, 4);
+}
+
+}  // namespace
+}  // namespace bleedsim
