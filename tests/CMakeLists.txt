@@ -14,3 +14,9 @@ gtest_discover_tests(bleedsim_validation_tests PROPERTIES LABELS validation TIME
 # The command line: exit codes, messages and output files.
 add_test(NAME cli.commands COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE:bleedsim> ${BLEEDSIM_SOURCE_DIR})
 set_tests_properties(cli.commands PROPERTIES LABELS unit TIMEOUT 300)
+
+# The server's HTTP API, against the real binary on a free port.
+if(BLEEDSIM_BUILD_SERVER)
+  add_test(NAME api.server_http COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/api/server_test.sh $<TARGET_FILE:bleedsim-server>)
+  set_tests_properties(api.server_http PROPERTIES LABELS api TIMEOUT 60)
+endif()
