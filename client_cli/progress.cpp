@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 
 namespace bleedsim::cli {
@@ -19,9 +20,14 @@ void Progress::Update(double done, const std::string& detail) {
     std::fprintf(stderr, "\r[%s%s] %3d%% %s\033[K", std::string(filled, '#').c_str(),
                  std::string(kWidth - filled, '.').c_str(), percent, detail.c_str());
     std::fflush(stderr);
-  } else if (percent / 10 != last_percent_ / 10 || percent == 100) {
-    // Plain lines, one per tenth, so logs stay short.
-    std::fprintf(stderr, "%3d%% %s\n", percent, detail.c_str());
+  } else {
+    // Plain lines, at most one per 5 s (and the last), so logs stay short but alive.
+    const auto now = std::chrono::steady_clock::now();
+    if (last_line_ == std::chrono::steady_clock::time_point{} || now - last_line_ >= std::chrono::seconds(5) ||
+        percent == 100) {
+      std::fprintf(stderr, "%3d%% %s\n", percent, detail.c_str());
+      last_line_ = now;
+    }
   }
   last_percent_ = percent;
 }

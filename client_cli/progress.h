@@ -1,6 +1,7 @@
 // A progress bar on a terminal, plain lines otherwise (CI logs).
 #pragma once
 
+#include <chrono>
 #include <string>
 
 namespace bleedsim::cli {
@@ -18,6 +19,7 @@ class Progress {
   double total_;
   bool tty_;
   int last_percent_ = -1;
+  std::chrono::steady_clock::time_point last_line_{};
 };
 
 }  // namespace bleedsim::cli
