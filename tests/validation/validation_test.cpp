@@ -64,6 +64,42 @@ TEST(Validation, FilmUnderAnOverhangStaysWithAdsorptionAndFallsWithout) {
   EXPECT_GT(held[1], 0.95) << "with adsorption the film stays for 1 s";
 }
 
+TEST(Validation, FreeDropHoldsTogetherWithItsLaplacePressure) {
+  // A 1 cm cube of blood in zero gravity rounds into a ball of R ≈ 6.2 mm; inside it the
+  // pressure is the Laplace pressure 2σ/R. Nothing is flung off.
+  const double half = 0.005;
+  json doc = {{"fluid", {{"speed_of_sound", 5.0}}},
+              {"gravity", {0, 0, 0}},
+              {"blocks", {{{"min", {-half, -half, -half}}, {"max", {half, half, half}}}}},
+              {"time", {{"fps", 20}}}};
+  Simulation sim(LoadScene(doc));
+  FrameStats st;
+  while (sim.Time() < 0.5) st = sim.AdvanceFrame();
+  const auto& ps = sim.Particles();
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : ps.x) c += x;
+  c /= static_cast<double>(ps.Size());
+  double r2 = 0, rmax = 0;
+  for (const auto& x : ps.x) {
+    r2 += (x - c).squaredNorm();
+    rmax = std::max(rmax, (x - c).norm());
+  }
+  const double radius = std::sqrt(r2 / static_cast<double>(ps.Size()) / 0.6);  // of a uniform ball
+  double p_in = 0;
+  int inside = 0;
+  for (std::size_t i = 0; i < ps.Size(); ++i) {
+    if ((ps.x[i] - c).norm() < 0.5 * radius) {
+      p_in += ps.p[i];
+      ++inside;
+    }
+  }
+  p_in /= inside;
+  const double laplace = 2.0 * sim.GetScene().fluid.surface_tension / radius;
+  EXPECT_NEAR(p_in, laplace, 0.35 * laplace) << "R = " << radius;
+  EXPECT_LT(rmax, 1.2 * radius) << "a particle left the drop";
+  EXPECT_LT(st.max_speed, 0.05);
+}
+
 TEST(Validation, EverySceneFileLoadsAndSteps) {
   int scenes = 0;
   for (const auto& entry : std::filesystem::directory_iterator(ScenesDir())) {

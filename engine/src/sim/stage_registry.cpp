@@ -38,8 +38,8 @@ std::unique_ptr<Stage> CreateStage(const std::string& name, const SimState& s) {
       {"viscosity", [](const SimState&) { return std::make_unique<ViscosityUeda>(); }},
       {"surface_tension",
        [](const SimState& st) {
-         return std::make_unique<SurfaceTensionMueller2003>(st.scene.fluid.surface_tension,
-                                                            st.scene.skin.wetting);
+         return std::make_unique<SurfaceTensionAkinci2013>(st.scene.fluid.surface_tension,
+                                                           st.scene.skin.wetting);
        }},
       {"adsorption",
        [](const SimState& st) { return std::make_unique<AdsorptionUeda>(st.scene.adsorption); }},

@@ -53,18 +53,19 @@ class ViscosityUeda final : public Stage {
   void Run(SimState& s) override;
 };
 
-/// @brief Colour-field surface tension [MCG03 §4.4] with CSF curvature [Brackbill 1992].
-class SurfaceTensionMueller2003 final : public Stage {
+/// @brief Cohesion and curvature surface tension [Akinci et al. 2013] on MCG03's colour field.
+class SurfaceTensionAkinci2013 final : public Stage {
  public:
-  /// @brief |∇c|·h above which a particle is on the free surface and feels the force.
-  static constexpr double kSurfaceThreshold = 0.5;
-  /// @brief |∇c|·h above which a neighbour's normal is defined enough to enter the curvature.
-  static constexpr double kNormalThreshold = 0.5;
-  /// @brief Fewer neighbours than this: a droplet too small to have a curvature.
-  static constexpr std::size_t kMinNeighbors = 6;
-  SurfaceTensionMueller2003(double sigma, double wetting) : sigma_(sigma), wetting_(wetting) {}
+  SurfaceTensionAkinci2013(double sigma, double wetting) : sigma_(sigma), wetting_(wetting) {}
   const char* Name() const override { return "surface_tension"; }
   void Run(SimState& s) override;
+  /// @brief Akinci's γ for surface tension σ: γ = kCalibration · σ / (ρ0² Δx²). The factor was
+  /// measured: it makes the pressure inside a free 6 mm drop the Laplace pressure 2σ/R
+  /// (Validation.FreeDropHoldsTogetherWithItsLaplacePressure).
+  static double GammaFor(double sigma, double rho0, double spacing) {
+    return kCalibration * sigma / (rho0 * rho0 * spacing * spacing);
+  }
+  static constexpr double kCalibration = 5.0;
 
  private:
   double sigma_;
