@@ -124,6 +124,7 @@ void HashGrid::Sort(const std::vector<Eigen::Vector3d>& x) {
     k = e;
   }
 
+
 }
 
 void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
@@ -133,7 +134,9 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
   ParallelFor("grid_copy", n, [&](std::size_t k) { sorted_x_[k] = x[order_[k]].cast<float>(); });
   // Gather neighbour lists block by block; each block owns its storage, reused across builds.
   const std::size_t nblocks = (n + (1u << kBlockShift) - 1) >> kBlockShift;
-  blocks_.resize(nblocks);
+  narrow_ = n <= 65536;
+  blocks16_.resize(narrow_ ? nblocks : 0);
+  blocks32_.resize(narrow_ ? 0 : nblocks);
   begin_.resize(n);
   count_.resize(n);
   const auto h2 = static_cast<float>(h_ * h_);
@@ -209,7 +212,8 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
         count_[i] = static_cast<std::uint16_t>(cnt);
       }
       // Copy into the block's own storage, which then grows only to what it needs.
-      blocks_[b].assign(list.begin(), list.end());
+      if (narrow_) blocks16_[b].assign(list.begin(), list.end());
+      else blocks32_[b].assign(list.begin(), list.end());
     }
   });
 }
@@ -218,7 +222,8 @@ std::size_t HashGrid::Bytes() const {
   std::size_t bytes = keys_.capacity() * 8 + sorted_x_.capacity() * 12 + order_.capacity() * 4 +
                       table_.capacity() * sizeof(Slot) + begin_.capacity() * 4 +
                       count_.capacity() * 2;
-  for (const auto& b : blocks_) bytes += b.capacity() * 4;
+  for (const auto& b : blocks16_) bytes += b.capacity() * 2;
+  for (const auto& b : blocks32_) bytes += b.capacity() * 4;
   return bytes;
 }
 

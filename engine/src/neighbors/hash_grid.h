@@ -7,10 +7,52 @@
 
 #include <array>
 #include <cstdint>
-#include <span>
+#include <iterator>
 #include <vector>
 
 namespace bleedsim::detail {
+
+/// @brief The neighbour indices of one particle, stored in 16 bits while the particle count
+/// allows it (up to 65,536) and in 32 bits beyond.
+class NeighborSpan {
+ public:
+  class Iterator {
+   public:
+    using iterator_category = std::forward_iterator_tag;
+    using value_type = std::uint32_t;
+    using difference_type = std::ptrdiff_t;
+    using pointer = const std::uint32_t*;
+    using reference = std::uint32_t;
+    Iterator(const std::uint16_t* p16, const std::uint32_t* p32) : p16_(p16), p32_(p32) {}
+    std::uint32_t operator*() const { return p16_ ? *p16_ : *p32_; }
+    Iterator& operator++() {
+      if (p16_) ++p16_;
+      else ++p32_;
+      return *this;
+    }
+    Iterator operator++(int) {
+      Iterator old = *this;
+      ++*this;
+      return old;
+    }
+    bool operator==(const Iterator& o) const { return p16_ == o.p16_ && p32_ == o.p32_; }
+    bool operator!=(const Iterator& o) const { return !(*this == o); }
+
+   private:
+    const std::uint16_t* p16_;
+    const std::uint32_t* p32_;
+  };
+  NeighborSpan(const std::uint16_t* p16, const std::uint32_t* p32, std::size_t n)
+      : p16_(p16), p32_(p32), n_(n) {}
+  Iterator begin() const { return {p16_, p32_}; }
+  Iterator end() const { return {p16_ ? p16_ + n_ : nullptr, p32_ ? p32_ + n_ : nullptr}; }
+  std::size_t size() const { return n_; }
+
+ private:
+  const std::uint16_t* p16_;
+  const std::uint32_t* p32_;
+  std::size_t n_;
+};
 
 /// @brief Finds, for every particle, the others within the support radius h. Cells are
 /// anchored at the domain's minimum corner; a periodic axis wraps (minimum image).
@@ -27,9 +69,10 @@ class HashGrid {
   /// @brief Particle indices in Morton order of their cells (valid after Build() or Sort()).
   const std::vector<std::uint32_t>& MortonOrder() const { return order_; }
   /// @brief Neighbours of particle i within h, excluding i itself.
-  std::span<const std::uint32_t> Neighbors(std::size_t i) const {
-    const auto& list = blocks_[i >> kBlockShift];
-    return {list.data() + begin_[i], count_[i]};
+  NeighborSpan Neighbors(std::size_t i) const {
+    const std::size_t b = i >> kBlockShift;
+    if (narrow_) return {blocks16_[b].data() + begin_[i], nullptr, count_[i]};
+    return {nullptr, blocks32_[b].data() + begin_[i], count_[i]};
   }
   /// @brief x_i − x_j, with the minimum image on periodic axes.
   Eigen::Vector3d Delta(const Eigen::Vector3d& xi, const Eigen::Vector3d& xj) const {
@@ -71,7 +114,9 @@ class HashGrid {
   };
   std::vector<Slot> table_;  // open addressing, key ~0 empty
   std::uint64_t table_mask_ = 0;
-  std::vector<std::vector<std::uint32_t>> blocks_;
+  bool narrow_ = true;  // indices fit in 16 bits
+  std::vector<std::vector<std::uint16_t>> blocks16_;
+  std::vector<std::vector<std::uint32_t>> blocks32_;
   std::vector<std::uint32_t> begin_;
   std::vector<std::uint16_t> count_;
 };

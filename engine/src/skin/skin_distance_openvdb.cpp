@@ -215,7 +215,13 @@ SkinSample Skin::Query(const Eigen::Vector3d& p) const {
   openvdb::tree::ValueAccessor<const openvdb::Int32Tree, false> acc(field_->triangle->tree());
   std::array<int, 8> candidates{};
   int ncand = 0;
-  for (int c = 0; c < 8; ++c) {
+  // Most particles in flight are far from the skin: when the voxel holding p lies outside the
+  // band (which is two voxels wider than any caller needs), so do its neighbours' candidates.
+  const openvdb::Coord nearest(static_cast<int>(std::lround(ip.x())), static_cast<int>(std::lround(ip.y())),
+                               static_cast<int>(std::lround(ip.z())));
+  int probe = 0;
+  const bool in_band = acc.probeValue(nearest, probe);
+  for (int c = 0; in_band && c < 8; ++c) {
     const openvdb::Coord ijk = base.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1);
     int tri = 0;
     if (!acc.probeValue(ijk, tri)) continue;

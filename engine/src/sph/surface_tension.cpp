@@ -14,12 +14,11 @@
 namespace bleedsim::detail {
 namespace {
 
-// Cohesion spline of Akinci et al. 2013, eq. (2).
-double Cohesion(double r, double h) {
+// Cohesion spline of Akinci et al. 2013, eq. (2); c = 32/(πh⁹), h6 = h⁶/64.
+double Cohesion(double r, double h, double c, double h6) {
   if (r >= h || r <= 0.0) return 0.0;
-  const double c = 32.0 / (std::numbers::pi * std::pow(h, 9));
   const double t = (h - r) * (h - r) * (h - r) * r * r * r;
-  return 2.0 * r > h ? c * t : c * (2.0 * t - std::pow(h, 6) / 64.0);
+  return 2.0 * r > h ? c * t : c * (2.0 * t - h6);
 }
 
 }  // namespace
@@ -31,6 +30,8 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   s.stage_dt_limit = std::min(
       s.stage_dt_limit, std::sqrt(s.rho0 * std::pow(s.spacing, 3) / (2.0 * std::numbers::pi * sigma_)));
   const double gamma = GammaFor(sigma_, s.rho0, s.spacing);
+  const double c_coh = 32.0 / (std::numbers::pi * std::pow(s.h, 9));
+  const double h6_coh = std::pow(s.h, 6) / 64.0;
 
   // Colour-field normals; the skin counts as blood in proportion to its wetting.
   normals_.resize(n);
@@ -55,7 +56,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
       const double len = r.norm();
       if (len <= 1e-12) continue;
       const double k_ij = 2.0 * s.rho0 / (double(ps.rho[i]) + ps.rho[j]);
-      const Eigen::Vector3d cohesion = s.mass * Cohesion(len, s.h) / len * r;
+      const Eigen::Vector3d cohesion = s.mass * Cohesion(len, s.h, c_coh, h6_coh) / len * r;
       const Eigen::Vector3d curvature = ni - normals_[j].cast<double>();
       acc -= gamma * k_ij * (cohesion + curvature);
     }
