@@ -131,6 +131,31 @@ TEST(Skin, BadMeshesAreClearErrors) {
   EXPECT_THROW(MakeSkinMesh(bad, "."), MeshError);
 }
 
+TEST(Skin, ReadsPlyAndStlFiles) {
+  // The same unit quad as ASCII PLY and ASCII STL: assimp reads both, all meshes merged.
+  const auto ply = std::filesystem::temp_directory_path() / "bleedsim_quad.ply";
+  std::ofstream(ply) << "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                        "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                        "-1 0 -1\n1 0 -1\n1 0 1\n-1 0 1\n3 0 3 2\n3 0 2 1\n";
+  const auto stl = std::filesystem::temp_directory_path() / "bleedsim_quad.stl";
+  std::ofstream(stl) << "solid quad\n"
+                        "facet normal 0 1 0\nouter loop\nvertex -1 0 -1\nvertex -1 0 1\nvertex 1 0 1\nendloop\nendfacet\n"
+                        "facet normal 0 1 0\nouter loop\nvertex -1 0 -1\nvertex 1 0 1\nvertex 1 0 -1\nendloop\nendfacet\n"
+                        "endsolid quad\n";
+  for (const auto& path : {ply, stl}) {
+    SkinParams p = Shape("plane");
+    p.mesh = path.string();
+    p.transform.scale = 0.05;
+    const TriangleMesh mesh = MakeSkinMesh(p, ".");
+    EXPECT_EQ(mesh.triangles.size(), 2u) << path;
+    Skin skin(mesh, 0.002, 0.008);
+    const SkinSample q = skin.Query({0.01, 0.004, -0.01});
+    ASSERT_TRUE(q.near) << path;
+    EXPECT_NEAR(q.distance, 0.004, 1e-7) << path;
+    EXPECT_NEAR(q.normal.y(), 1.0, 1e-6) << path;
+  }
+}
+
 TEST(Skin, ReadsObjFilesWithTransform) {
   const auto path = std::filesystem::temp_directory_path() / "bleedsim_quad.obj";
   std::ofstream(path) << "v -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nf 1 4 3\nf 1 3 2\n";

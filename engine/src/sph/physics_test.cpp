@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 
 #include <cmath>
+#include <thread>
 
 namespace bleedsim {
 namespace {
@@ -145,6 +146,55 @@ TEST(Simulation, OpenDomainRemovesAndCountsLeavingParticles) {
   EXPECT_EQ(st.particles, 0u);
   EXPECT_EQ(st.removed, n0);
   EXPECT_EQ(st.emitted, n0);
+}
+
+TEST(Simulation, NanStopsTheRunNamingStepAndParticle) {
+  // The integrator's guard, fed a particle whose velocity is NaN.
+  const Scene scene = LoadScene(json{{"domain", {{"min", {-1, -1, -1}}, {"max", {1, 1, 1}}}}});
+  detail::SimState s(scene, 0.002);
+  s.spacing = 0.001;
+  s.h = 0.002;
+  s.sound_speed = 2.0;
+  s.t_limit = 1.0;
+  s.step = 41;
+  s.ps.Resize(2);
+  s.ps.id = {7, 9};
+  s.ps.v[1] = Eigen::Vector3d(std::nan(""), 0, 0);
+  detail::Integrate integrate;
+  try {
+    integrate.Run(s);
+    FAIL() << "no DivergenceError";
+  } catch (const DivergenceError& e) {
+    EXPECT_EQ(e.Step(), 41);
+    EXPECT_EQ(e.ParticleId(), 9u);
+    EXPECT_NE(std::string(e.what()).find("step 41"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("particle 9"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Simulation, ManySimulationsShareAProcessWithoutInterfering) {
+  // No globals: two copies of a scene stepped in two threads, beside a third, different scene,
+  // end bit-identical to each other.
+  const json doc = {{"skin", {{"shape", "plane"}}}, {"adsorption", json::object()},
+                    {"hardening", json::object()},
+                    {"blocks", {{{"min", {-0.003, 0.0, -0.003}}, {"max", {0.003, 0.004, 0.003}}}}}};
+  json other = doc;
+  other["gravity"] = {0.0, 0.0, -9.81};
+  Simulation a(LoadScene(doc)), b(LoadScene(doc)), c(LoadScene(other));
+  auto run = [](Simulation& sim) {
+    for (int k = 0; k < 40; ++k) sim.Step(1.0);
+  };
+  std::thread ta(run, std::ref(a)), tc(run, std::ref(c));
+  run(b);
+  ta.join();
+  tc.join();
+  ASSERT_EQ(a.Particles().Size(), b.Particles().Size());
+  EXPECT_EQ(a.Time(), b.Time());
+  for (std::size_t i = 0; i < a.Particles().Size(); ++i) {
+    ASSERT_EQ(a.Particles().x[i], b.Particles().x[i]) << i;
+    ASSERT_EQ(a.Particles().timer[i], b.Particles().timer[i]) << i;
+  }
+  EXPECT_NE(a.Particles().x[0], c.Particles().x[0]);
 }
 
 TEST(Simulation, CancelsBetweenStages) {

@@ -15,27 +15,30 @@ namespace {
 // Negative pressures are clamped to zero: the free surface would otherwise pull particles into
 // clumps (tensile instability); cohesion comes from surface tension and adsorption instead.
 template <class Eos>
-void PressureForce(SimState& s, Eos eos, double alpha) {
+void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_over_rho2) {
   auto& ps = s.ps;
   const std::size_t n = ps.Size();
+  p_over_rho2.resize(n);
   ParallelFor("pressure_eos", n, [&](std::size_t i) {
-    ps.p[i] = static_cast<float>(std::max(0.0, eos(static_cast<double>(ps.rho[i]))));
+    const double rho = ps.rho[i];
+    const double p = std::max(0.0, eos(rho));
+    ps.p[i] = static_cast<float>(p);
+    p_over_rho2[i] = static_cast<float>(p / (rho * rho));
   });
+  const double av = alpha * s.sound_speed * s.spacing;
+  const double eps2 = 0.01 * s.spacing * s.spacing;
   ParallelFor("pressure_force", n, [&](std::size_t i) {
     if (s.IsFrozen(i)) return;
-    const double pi_rho2 = ps.p[i] / (double(ps.rho[i]) * ps.rho[i]);
+    const double pi_rho2 = p_over_rho2[i];
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const double r2 = r.squaredNorm();
-      double pair = ps.p[i] / (double(ps.rho[i]) * ps.rho[i]) + ps.p[j] / (double(ps.rho[j]) * ps.rho[j]);
+      double pair = pi_rho2 + p_over_rho2[j];
       // Artificial viscosity of approaching pairs, Monaghan 1992 eq. (4.1), as in Becker &
       // Teschner 2007 eq. (10): it damps the acoustic noise that blood's small viscosity cannot.
       const double vr = (ps.v[i] - ps.v[j]).dot(r);
-      if (vr < 0.0 && alpha > 0.0) {
-        pair += alpha * s.sound_speed * s.spacing * (-vr) /
-                (0.5 * (ps.rho[i] + ps.rho[j]) * (r2 + 0.01 * s.spacing * s.spacing));
-      }
+      if (vr < 0.0 && av > 0.0) pair += av * (-vr) / (0.5 * (ps.rho[i] + ps.rho[j]) * (r2 + eps2));
       acc -= s.mass * pair * s.kernels.SpikyGrad(r, r2);
     }
     // Mirrored pressure on the boundaries' virtual lattice: pushes along the outward normal.
@@ -50,7 +53,8 @@ void PressureForce(SimState& s, Eos eos, double alpha) {
 
 void PressureMueller2003::Run(SimState& s) {
   const double k = k_, rho0 = s.rho0;
-  PressureForce(s, [k, rho0](double rho) { return k * (rho - rho0); }, s.scene.fluid.artificial_viscosity);
+  PressureForce(s, [k, rho0](double rho) { return k * (rho - rho0); }, s.scene.fluid.artificial_viscosity,
+                p_over_rho2_);
 }
 
 void PressureTait::Run(SimState& s) {
@@ -59,7 +63,7 @@ void PressureTait::Run(SimState& s) {
     const double r = rho / rho0;
     const double r2 = r * r;
     return b * (r2 * r2 * r2 * r - 1.0);
-  }, s.scene.fluid.artificial_viscosity);
+  }, s.scene.fluid.artificial_viscosity, p_over_rho2_);
 }
 
 }  // namespace bleedsim::detail

@@ -33,6 +33,7 @@ class PressureMueller2003 final : public Stage {
 
  private:
   double k_;
+  std::vector<float> p_over_rho2_;
 };
 
 /// @brief Tait p = B((ρ/ρ0)^γ − 1), γ = 7, B = ρ0 c²/γ [Becker & Teschner 2007].
@@ -44,6 +45,7 @@ class PressureTait final : public Stage {
 
  private:
   double b_;
+  std::vector<float> p_over_rho2_;
 };
 
 /// @brief Explicit viscosity of [UOF] eq. (4) with per-particle μ, symmetrised.
