@@ -43,7 +43,6 @@ WallTables::WallTables(const KernelsMueller2003& kernels, double spacing, double
               acc[kDensity] += mass * kernels.Poly6(r2);
               acc[kSpikyGradNormal] += mass * kernels.SpikyGrad(r, r2).y();
               acc[kColorGradNormal] += mass / rho0 * kernels.Poly6Grad(r, r2).y();
-              acc[kColorLaplacian] += mass / rho0 * kernels.Poly6Laplacian(r2);
               acc[kViscLaplacian] += mass / rho0 * kernels.ViscLaplacian(r2);
             }
           }

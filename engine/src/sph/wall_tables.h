@@ -18,7 +18,6 @@ class WallTables {
     kDensity,          ///< Σ m W_poly6, kg/m³
     kSpikyGradNormal,  ///< Σ m ∇W_spiky · n, kg/m⁴ (< 0: points into the skin)
     kColorGradNormal,  ///< Σ (m/ρ0) ∇W_poly6 · n, 1/m (< 0)
-    kColorLaplacian,   ///< Σ (m/ρ0) ∇²W_poly6, 1/m²
     kViscLaplacian,    ///< Σ (m/ρ0) ∇²W_visc, 1/m²
     kCount
   };
