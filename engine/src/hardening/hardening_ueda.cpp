@@ -4,6 +4,7 @@
 #include "sph/stages.h"
 
 #include "core/parallel.h"
+#include "sph/color_field.h"
 
 #include <algorithm>
 #include <cmath>
@@ -23,14 +24,7 @@ void HardeningUeda::Run(SimState& s) {
   // Free surface: the colour gradient (with the skin counted as wetted) is large.
   const double threshold = kSurfaceThreshold / s.h;
   ParallelFor("hardening_surface", n, [&](std::size_t i) {
-    Eigen::Vector3d grad = Eigen::Vector3d::Zero();
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
-      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      grad += (s.mass / ps.rho[j]) * s.kernels.Poly6Grad(r, r.squaredNorm());
-    }
-    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
-      grad += s.wall->Get(WallTables::kColorGradNormal, d) * normal;
-    });
+    const Eigen::Vector3d grad = ColorGradient(s, i, 1.0);
     // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
     surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;
   });

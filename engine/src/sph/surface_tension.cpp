@@ -6,6 +6,7 @@
 #include "sph/stages.h"
 
 #include "core/parallel.h"
+#include "sph/color_field.h"
 
 #include <algorithm>
 #include <cmath>
@@ -36,15 +37,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   // Colour-field normals; the skin counts as blood in proportion to its wetting.
   normals_.resize(n);
   ParallelFor("surface_tension_normals", n, [&](std::size_t i) {
-    Eigen::Vector3d grad = Eigen::Vector3d::Zero();
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
-      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      grad += (s.mass / ps.rho[j]) * s.kernels.Poly6Grad(r, r.squaredNorm());
-    }
-    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
-      grad += wetting_ * s.wall->Get(WallTables::kColorGradNormal, d) * normal;
-    });
-    normals_[i] = (s.h * grad).cast<float>();
+    normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
   });
 
   ParallelFor("surface_tension_force", n, [&](std::size_t i) {

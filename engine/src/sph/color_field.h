@@ -1,0 +1,24 @@
+// The colour field's gradient of Müller, Charypar & Gross 2003 (eq. 15), shared by the stages
+// that need the free surface (surface tension, hardening's layers).
+#pragma once
+
+#include "sim/sim_state.h"
+
+namespace bleedsim::detail {
+
+/// @brief ∇c_i = Σ_j (m/ρ_j) ∇W_poly6(x_i − x_j), with the boundaries (skin, walls) counted as
+/// blood by `boundary_weight` (1: fully, 0: like air). Points into the blood; ~1/h on a surface.
+inline Eigen::Vector3d ColorGradient(const SimState& s, std::size_t i, double boundary_weight) {
+  const auto& ps = s.ps;
+  Eigen::Vector3d grad = Eigen::Vector3d::Zero();
+  for (const std::uint32_t j : s.grid.Neighbors(i)) {
+    const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
+    grad += (s.mass / ps.rho[j]) * s.kernels.Poly6Grad(r, r.squaredNorm());
+  }
+  s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
+    grad += boundary_weight * s.wall->Get(WallTables::kColorGradNormal, d) * normal;
+  });
+  return grad;
+}
+
+}  // namespace bleedsim::detail
