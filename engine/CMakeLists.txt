@@ -42,6 +42,7 @@ if(BLEEDSIM_BUILD_TESTS)
     src/neighbors/hash_grid_test.cpp
     src/sph/kernels_test.cpp
     src/scene/scene_loader_test.cpp
+    src/sim/simulation_test.cpp
     src/skin/skin_test.cpp
     src/sph/physics_test.cpp
     src/surface/surface_test.cpp

@@ -110,6 +110,10 @@ class Simulation {
   /// @brief The blood surface of the last frame (empty before the first, or without a
   /// `surface` section).
   const SurfaceMesh& Surface() const;
+  /// @brief Builds the blood surface of the current state now and returns it (also what
+  /// Surface() returns next), for a mesh asked for while frames build none
+  /// (SetSurfaceWanted(false)). Empty without a `surface` section.
+  const SurfaceMesh& BuildSurface();
   /// @brief Whether frames build the surface (when the scene has one); a server turns it off
   /// while no one watches. On by default.
   void SetSurfaceWanted(bool wanted);

@@ -230,6 +230,28 @@ WoundInfo Simulation::AddWound(const nlohmann::json& wound) {
 }
 
 const SurfaceMesh& Simulation::Surface() const { return impl_->surface; }
+
+const SurfaceMesh& Simulation::BuildSurface() {
+  const SimState& s = *state_;
+  const Scene& sc = impl_->scene;
+  if (!sc.surface.enabled) {
+    impl_->surface = SurfaceMesh{};
+    return impl_->surface;
+  }
+  std::vector<float> hardening;
+  if (sc.hardening.enabled) {
+    hardening.resize(s.ps.Size());
+    for (std::size_t i = 0; i < s.ps.Size(); ++i) {
+      hardening[i] = static_cast<float>(HardeningValue(s.ps.timer[i], sc.hardening));
+    }
+  }
+  const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
+                               sc.surface.smoothing, sc.surface.skin_overlap};
+  impl_->surface = impl_->arena.execute(
+      [&] { return ExtractSurface(s.ps.x, hardening, options, s.skin.get()); });
+  return impl_->surface;
+}
+
 void Simulation::SetSurfaceWanted(bool wanted) { impl_->surface_wanted = wanted; }
 
 std::vector<WoundInfo> Simulation::Wounds() const {
@@ -304,22 +326,10 @@ FrameStats Simulation::AdvanceFrame() {
   for (std::size_t k = 0; k < stages_.size(); ++k) {
     st.stages.emplace_back(stages_[k]->Name(), impl_->stage_seconds[k]);
   }
-  const Scene& sc = impl_->scene;
-  if (sc.surface.enabled && impl_->surface_wanted) {
+  if (impl_->scene.surface.enabled && impl_->surface_wanted) {
     // The surface is built once a frame, from the state at the frame time.
     const auto s0 = std::chrono::steady_clock::now();
-    std::vector<float> hardening;
-    if (sc.hardening.enabled) {
-      hardening.resize(s.ps.Size());
-      for (std::size_t i = 0; i < s.ps.Size(); ++i) {
-        hardening[i] = static_cast<float>(HardeningValue(s.ps.timer[i], sc.hardening));
-      }
-    }
-    const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
-                                 sc.surface.smoothing, sc.surface.skin_overlap};
-    impl_->surface = impl_->arena.execute(
-        [&] { return ExtractSurface(s.ps.x, hardening, options, s.skin.get()); });
-    st.triangles = impl_->surface.triangles.size();
+    st.triangles = BuildSurface().triangles.size();
     st.stages.emplace_back("surface", std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
   }
 
