@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <functional>
+#include <iosfwd>
 #include <memory>
 #include <string>
 #include <utility>
@@ -121,6 +122,29 @@ class Simulation {
   std::vector<WoundInfo> Wounds() const;
   /// @brief A function polled between stages; returning true cancels the step.
   void SetInterrupter(std::function<bool()> interrupted);
+
+  /// @brief Writes what is needed to resume this simulation exactly: time, frame and step
+  /// counters, emitted/removed/bled counters, next particle id, every particle column, and each
+  /// wound model's internal state (in-vivo particles, held volumes, open fractions, its
+  /// counters). Binary, little-endian, versioned with a magic header; about 100 bytes a
+  /// particle and 36 an in-vivo particle. The scene is not written: keep GetScene().resolved
+  /// beside it. Call it between steps.
+  /// @code
+  ///   std::ostringstream out;
+  ///   sim.SaveState(out);
+  ///   bleedsim::Simulation copy(bleedsim::LoadScene(sim.GetScene().resolved));
+  ///   std::istringstream in(out.str());
+  ///   copy.RestoreState(in);  // copy now steps on as sim does
+  /// @endcode
+  void SaveState(std::ostream& out) const;
+  /// @brief Restores a state SaveState() wrote, into a simulation built from the same scene (the
+  /// same wounds, in the same order, including wounds added with AddWound — their params are in
+  /// GetScene()). What each step derives (the neighbour grid) is rebuilt; the last frame's
+  /// surface is dropped (Surface() is empty until the next frame or BuildSurface()). On error
+  /// the simulation is left as it was.
+  /// @throw InputError naming what does not match (magic, version, particle spacing, particle
+  /// count vs columns, wound count, a wound's cut) or a truncated stream.
+  void RestoreState(std::istream& in);
 
  private:
   void AddWoundModel(const WoundParams& wound, int index);

@@ -1,12 +1,201 @@
-// Tests of what a server asks of a running simulation: a surface built on demand.
+// Tests of what a server asks of a running simulation: a saved and restored state continues as
+// the original does, and a surface is built on demand.
+#include <bleedsim/errors.h>
 #include <bleedsim/simulation.h>
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <iostream>
+#include <sstream>
 
 namespace bleedsim {
 namespace {
 
 using nlohmann::json;
+
+// A plane tilted 60° about x, adsorbing; blood that bleeds onto it runs off downhill.
+json TiltedPlane() {
+  return {
+      {"skin",
+       {{"shape", "plane"}, {"size", {0.12, 0.12}}, {"transform", {{"rotate_deg", {60, 0, 0}}}}}},
+      {"adsorption", json::object()}};
+}
+
+const json kCut = {{"stroke", {{-0.02, 0.0, 0.0}, {0.02, 0.0, 0.0}}}};
+
+std::string Save(const Simulation& sim) {
+  std::ostringstream out;
+  sim.SaveState(out);
+  return out.str();
+}
+
+void Restore(Simulation& sim, const std::string& state) {
+  std::istringstream in(state);
+  sim.RestoreState(in);
+}
+
+// Advances both simulations `frames` frames and requires them to stay together: counts exactly,
+// positions to 1e-9 m. Returns how many coordinates differed at all (0: bitwise equal).
+std::size_t ExpectSameRun(Simulation& a, Simulation& b, int frames) {
+  std::size_t differing = 0;
+  for (int k = 0; k < frames; ++k) {
+    const FrameStats sa = a.AdvanceFrame(), sb = b.AdvanceFrame();
+    EXPECT_EQ(sa.frame, sb.frame);
+    EXPECT_EQ(sa.sim_time, sb.sim_time);
+    EXPECT_EQ(sa.steps, sb.steps);
+    EXPECT_EQ(sa.particles, sb.particles);
+    EXPECT_EQ(sa.emitted, sb.emitted);
+    EXPECT_EQ(sa.removed, sb.removed);
+    EXPECT_NEAR(sa.bled_volume, sb.bled_volume, 1e-15);
+    const auto& xa = a.Particles().x;
+    const auto& xb = b.Particles().x;
+    if (xa.size() != xb.size()) return differing;
+    for (std::size_t i = 0; i < xa.size(); ++i) {
+      if (a.Particles().id[i] != b.Particles().id[i] || (xa[i] - xb[i]).norm() >= 1e-9) {
+        ADD_FAILURE() << "frame " << sa.frame << ": particle " << i << " (id "
+                      << a.Particles().id[i] << ", " << b.Particles().id[i] << ") is "
+                      << (xa[i] - xb[i]).norm() << " m apart";
+        return differing;
+      }
+      for (int c = 0; c < 3; ++c) differing += xa[i][c] != xb[i][c];
+    }
+  }
+  const auto wa = a.Wounds(), wb = b.Wounds();
+  EXPECT_EQ(wa.size(), wb.size());
+  for (std::size_t w = 0; w < std::min(wa.size(), wb.size()); ++w) {
+    EXPECT_EQ(wa[w].active, wb[w].active);
+    EXPECT_EQ(wa[w].in_vivo, wb[w].in_vivo);
+    EXPECT_EQ(wa[w].emitted, wb[w].emitted);
+    EXPECT_NEAR(wa[w].held_volume, wb[w].held_volume, 1e-15);
+    EXPECT_NEAR(wa[w].open_fraction, wb[w].open_fraction, 1e-9);
+    EXPECT_NEAR(wa[w].rate, wb[w].rate, 1e-9 * std::abs(wa[w].rate) + 1e-18);
+  }
+  return differing;
+}
+
+TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithAnAddedWound) {
+  Simulation a(LoadScene(TiltedPlane()));
+  a.AdvanceFrame();
+  a.AddWound(kCut);  // not in the scene file: the resolved scene carries it
+  while (a.Particles().Size() < 20 && a.Time() < 0.5) a.AdvanceFrame();
+  ASSERT_GE(a.Particles().Size(), 20u) << "the cut should have bled by now";
+  ASSERT_GT(a.Wounds().at(0).in_vivo, 0u);
+  const std::string state = Save(a);
+
+  Simulation b(LoadScene(a.GetScene().resolved));
+  ASSERT_EQ(b.Wounds().size(), 1u);
+  Restore(b, state);
+  EXPECT_EQ(b.Time(), a.Time());
+  EXPECT_EQ(b.Frame(), a.Frame());
+  EXPECT_EQ(b.TotalSteps(), a.TotalSteps());
+  EXPECT_EQ(b.Particles().Size(), a.Particles().Size());
+  EXPECT_EQ(b.Wounds()[0].in_vivo, a.Wounds()[0].in_vivo);
+  EXPECT_EQ(Save(b), state) << "a restored state saves as it was read";
+
+  const std::size_t n = a.Particles().Size(), in_vivo = a.Wounds()[0].in_vivo;
+  const std::size_t differing = ExpectSameRun(a, b, 6);
+  EXPECT_GT(a.Particles().Size(), n) << "blood should go on coming out";
+  std::cout << "checkpoint: " << state.size() << " bytes for " << n << " particles and " << in_vivo
+            << " in-vivo particles; " << differing
+            << " coordinates not bitwise equal after 6 frames\n";
+}
+
+TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithHardeningAndImplicitViscosity) {
+  // A level plane with fast clotting: timers, μ, open fractions and the implicit solver.
+  json doc = {
+      {"skin", {{"shape", "plane"}, {"size", {0.1, 0.1}}}},
+      {"adsorption", json::object()},
+      {"hardening", {{"t_start", 0.05}, {"t_congealed", 0.2}, {"rates", {{"interior", 1.0}}}}},
+      {"wounds", {{{"stroke", {{-0.01, 0.0, 0.0}, {0.01, 0.0, 0.0}}}}}}};
+  Simulation a(LoadScene(doc));
+  ASSERT_EQ(a.GetScene().fluid.viscosity_solver, "implicit");
+  while (a.Time() < 0.2 - 1e-9) a.AdvanceFrame();
+  ASSERT_GT(a.Particles().Size(), 0u);
+  const std::string state = Save(a);
+  Simulation b(LoadScene(a.GetScene().resolved));
+  Restore(b, state);
+  const std::size_t differing = ExpectSameRun(a, b, 4);
+  std::cout << "checkpoint with hardening: " << differing
+            << " coordinates not bitwise equal after 4 frames\n";
+}
+
+TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithDfsphOnManyParticles) {
+  // Enough particles that the solvers' sums split into chunks. On one thread the chunks add up
+  // in the same order every run, so the restored run must be bitwise the original's.
+  json doc = {
+      {"fluid", {{"pressure", "dfsph"}, {"viscosity_solver", "implicit"}, {"viscosity", 0.05}}},
+      {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.012, 0.012, 0.012}}}}},
+      {"domain", {{"boundary", {"open", "wall", "open"}}}}};
+  const SimulationOptions one_thread{1, nullptr};
+  Simulation a(LoadScene(doc), one_thread);
+  for (int k = 0; k < 3; ++k) a.AdvanceFrame();
+  const std::string state = Save(a);
+  Simulation b(LoadScene(a.GetScene().resolved), one_thread);
+  Restore(b, state);
+  EXPECT_EQ(ExpectSameRun(a, b, 3), 0u) << "not bitwise equal on one thread";
+}
+
+TEST(Checkpoint, GarbageOrTruncatedStreamIsRefusedAndLeavesTheSimulationAsItWas) {
+  Simulation a(LoadScene({{"fluid", {{"surface_tension", 0.0}}},
+                          {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}}));
+  a.AdvanceFrame();
+  const std::string state = Save(a);
+  Simulation b(LoadScene(a.GetScene().resolved));
+  const auto x0 = b.Particles().x;
+  const auto expect_refused = [&](const std::string& bytes, const std::string& words) {
+    try {
+      Restore(b, bytes);
+      ADD_FAILURE() << "accepted a bad state; expected an error with '" << words << "'";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(b.Time(), 0.0);
+    EXPECT_EQ(b.Particles().x, x0);
+  };
+  expect_refused("", "cut short");
+  expect_refused("not a state at all, just text", "magic");
+  for (const std::size_t cut :
+       {std::size_t{9}, std::size_t{60}, state.size() / 2, state.size() - 1}) {
+    expect_refused(state.substr(0, cut), "cut short");
+  }
+  std::string version = state;
+  version[8] = 7;
+  expect_refused(version, "version 7");
+  // Another scene: a different spacing.
+  Simulation coarse(LoadScene({{"fluid", {{"spacing", 0.002}}}}));
+  std::istringstream in(state);
+  EXPECT_THROW(coarse.RestoreState(in), InputError);
+  Restore(b, state);
+  EXPECT_EQ(b.Particles().x, a.Particles().x);
+}
+
+TEST(Checkpoint, WoundCountMismatchIsRefused) {
+  json doc = TiltedPlane();
+  doc["wounds"] = {kCut};
+  Simulation a(LoadScene(doc));
+  a.AdvanceFrame();
+  const std::string state = Save(a);
+  Simulation none(LoadScene(TiltedPlane()));
+  try {
+    Restore(none, state);
+    ADD_FAILURE() << "restored one wound into a simulation without";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("wound count is 1, the simulation has 0"),
+              std::string::npos)
+        << e.what();
+  }
+  doc["wounds"].push_back({{"stroke", {{-0.02, 0.00866, -0.005}, {0.02, 0.00866, -0.005}}}});
+  Simulation two(LoadScene(doc));
+  std::istringstream in(state);
+  EXPECT_THROW(two.RestoreState(in), InputError);
+  // A wound along another cut has another bucket count.
+  json other = TiltedPlane();
+  other["wounds"] = {{{"stroke", {{-0.04, 0.0, 0.0}, {0.04, 0.0, 0.0}}}}};
+  Simulation longer(LoadScene(other));
+  std::istringstream in2(state);
+  EXPECT_THROW(longer.RestoreState(in2), InputError);
+}
 
 // A small block of blood falling onto the floor of the domain.
 json Block() {

@@ -489,6 +489,85 @@ WoundInfo WoundModel::Info() const {
   return info;
 }
 
+void WoundModel::Save(BinaryWriter& out) const {
+  out.Put(static_cast<std::int32_t>(index_));
+  out.Put(static_cast<std::uint32_t>(buckets_));
+  out.PutBool(opened_);
+  out.PutBool(active_);
+  out.Put(mu_);
+  out.PutVector(held_volume_);
+  out.PutVector(held_momentum_);
+  out.PutVector(open_fraction_);
+  out.Put(static_cast<std::int64_t>(steps_));
+  out.Put(pending_time_);
+  out.Put(max_speed_);
+  out.PutVector(x_);
+  out.PutVector(v_);
+  out.PutVector(pressure_);
+  out.Put(static_cast<std::int32_t>(cells_s_));
+  out.Put(static_cast<std::int32_t>(cells_n_));
+  out.Put(static_cast<std::uint64_t>(emitted_));
+  out.Put(bled_volume_);
+  out.Put(rate_);
+  out.Put(model_rate_);
+}
+
+void WoundModel::Load(BinaryReader& in) {
+  const std::string name = "wound " + std::to_string(index_);
+  const auto index = in.Get<std::int32_t>(name);
+  if (index != index_) BinaryReader::Fail(name, "holds wound " + std::to_string(index));
+  const auto buckets = in.Get<std::uint32_t>(name);
+  if (buckets != static_cast<std::uint32_t>(buckets_)) {
+    BinaryReader::Fail(name, "has " + std::to_string(buckets) +
+                                 " buckets along its opening, this wound " +
+                                 std::to_string(buckets_) + " (another cut)");
+  }
+  opened_ = in.GetBool(name);
+  active_ = in.GetBool(name);
+  mu_ = in.Get<double>(name);
+  held_volume_ = in.GetVector<double>(name);
+  held_momentum_ = in.GetVector<Vector2d>(name);
+  open_fraction_ = in.GetVector<double>(name);
+  if (held_volume_.size() != buckets || held_momentum_.size() != buckets ||
+      open_fraction_.size() != buckets) {
+    BinaryReader::Fail(name, "has bucket lists of another length than its bucket count");
+  }
+  steps_ = static_cast<long>(in.Get<std::int64_t>(name));
+  pending_time_ = in.Get<double>(name);
+  max_speed_ = in.Get<double>(name);
+  x_ = in.GetVector<Vector2d>(name);
+  v_ = in.GetVector<Vector2d>(name);
+  pressure_ = in.GetVector<float>(name);
+  if (v_.size() != x_.size())
+    BinaryReader::Fail(name, "has in-vivo velocities of another count than positions");
+  cells_s_ = in.Get<std::int32_t>(name);
+  cells_n_ = in.Get<std::int32_t>(name);
+  emitted_ = static_cast<std::size_t>(in.Get<std::uint64_t>(name));
+  bled_volume_ = in.Get<double>(name);
+  rate_ = in.Get<double>(name);
+  model_rate_ = in.Get<double>(name);
+}
+
+void WoundsStage::Save(BinaryWriter& out) const {
+  out.Put(static_cast<std::uint32_t>(wounds_.size()));
+  for (const auto& w : wounds_) w->Save(out);
+}
+
+void WoundsStage::Load(BinaryReader& in) {
+  const auto count = in.Get<std::uint32_t>("wound count");
+  if (count != wounds_.size()) {
+    BinaryReader::Fail("wound count", "is " + std::to_string(count) + ", the simulation has " +
+                                          std::to_string(wounds_.size()) + " wounds");
+  }
+  // Load into copies and swap them in at the end: a bad stream leaves every wound as it was.
+  std::vector<std::unique_ptr<WoundModel>> loaded;
+  for (const auto& w : wounds_) {
+    loaded.push_back(std::make_unique<WoundModel>(*w));
+    loaded.back()->Load(in);
+  }
+  wounds_ = std::move(loaded);
+}
+
 void WoundsStage::Run(SimState& s) {
   // The surface particles near each open wound, for the room check and clotting at its opening.
   nearby_.resize(wounds_.size());

@@ -2,6 +2,7 @@
 // of bled blood onto the skin.
 #pragma once
 
+#include "core/binary_io.h"
 #include "sim/sim_state.h"
 #include "wounds/wound_path.h"
 
@@ -83,6 +84,13 @@ class WoundModel {
   /// a·d = K·d·u + u²/2 (drive against drag, plus the kinetic energy of the outflow).
   double ModelRate(double a) const;
 
+  /// @brief Writes what changes while the wound bleeds: in-vivo particles, held volumes, open
+  /// fractions, counters (not what the constructor derives from params and path).
+  void Save(BinaryWriter& out) const;
+  /// @brief Reads what Save() wrote, into a wound built from the same params and path.
+  /// @throw InputError for another wound (index, bucket count) or a stream cut short.
+  void Load(BinaryReader& in);
+
  private:
   void Open();
   void Close();
@@ -151,6 +159,11 @@ class WoundsStage final : public Stage {
   void Run(SimState& s) override;
   void Add(std::unique_ptr<WoundModel> wound) { wounds_.push_back(std::move(wound)); }
   const std::vector<std::unique_ptr<WoundModel>>& Wounds() const { return wounds_; }
+  /// @brief Writes the wound count and each wound's state.
+  void Save(BinaryWriter& out) const;
+  /// @brief Reads what Save() wrote; on error every wound is left as it was.
+  /// @throw InputError for another wound count, another wound, or a stream cut short.
+  void Load(BinaryReader& in);
 
  private:
   std::vector<std::unique_ptr<WoundModel>> wounds_;
