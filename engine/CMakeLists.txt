@@ -41,6 +41,7 @@ if(BLEEDSIM_BUILD_TESTS)
   add_executable(bleedsim_engine_tests
     src/neighbors/hash_grid_test.cpp
     src/sph/kernels_test.cpp
+    src/scene/param_table_test.cpp
     src/scene/scene_loader_test.cpp
     src/sim/simulation_test.cpp
     src/skin/skin_test.cpp

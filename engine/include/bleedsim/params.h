@@ -31,6 +31,9 @@ struct ParamSpec {
   std::vector<std::string> choices;  ///< allowed strings, empty: any
   std::string description;
   bool required = false;        ///< the key must be given (list entries: blocks, wounds)
+  /// @brief The key may change while a simulation runs (Simulation::UpdateParams); the others
+  /// shape what a simulation sets up once (particles, skin field, stage choice) and need a new one.
+  bool live = false;
 };
 
 /// @brief Sections whose presence switches a stage on ("skin", "adsorption", ...; `wounds` is a
@@ -44,7 +47,20 @@ const std::vector<ParamSpec>& ParamTable();
 /// @brief The table as Markdown (the text of docs/scene.md).
 std::string ParamTableMarkdown();
 
-/// @brief The table as JSON: a list of {pointer, type, default, unit, min, max, choices, description}.
+/// @brief The table as JSON: a list of {pointer, type, default, unit, min, max, choices,
+/// description, live}.
 nlohmann::json ParamTableJson();
+
+/// @brief JSON pointers of the keys that differ between two resolved scenes (LoadScene's
+/// `resolved`) and may not change live (ParamSpec::live false; whole changed list entries like
+/// /wounds or /blocks count as not live). Empty: the change can be applied live.
+/// A key the table does not declare counts as not live; a whole section present in one scene
+/// only is named by its pointer ("/surface").
+/// @code
+///   json next = sim.GetScene().resolved;
+///   next.merge_patch(change);
+///   if (NonLiveChanges(sim.GetScene().resolved, next).empty()) sim.UpdateParams(LoadScene(next));
+/// @endcode
+std::vector<std::string> NonLiveChanges(const nlohmann::json& before, const nlohmann::json& after);
 
 }  // namespace bleedsim

@@ -2,6 +2,7 @@
 #include <bleedsim/params.h>
 #include <bleedsim/wounds.h>
 
+#include <algorithm>
 #include <sstream>
 
 namespace bleedsim {
@@ -14,6 +15,12 @@ std::vector<std::string> NamesOf(const List& list) {
   std::vector<std::string> names;
   for (const auto& e : list) names.push_back(e.name);
   return names;
+}
+
+// Marks a key as one that may change while a simulation runs.
+ParamSpec Live(ParamSpec spec) {
+  spec.live = true;
+  return spec;
 }
 
 std::vector<ParamSpec> MakeTable() {
@@ -41,10 +48,10 @@ std::vector<ParamSpec> MakeTable() {
        "Uniform scale, applied first (e.g. 0.01 for a mesh modelled in centimetres)."},
       {"/skin/voxel", T::kNumber, 0.0, "m", 0, 1, {},
        "Voxel of the skin's narrow-band distance field; 0: the kernel radius."},
-      {"/skin/wetting", T::kNumber, 1.0, "", 0, 1, {},
-       "How far blood wets the skin, for surface tension: 1 hides the blood's surface toward the "
-       "skin (complete wetting, films spread), 0 treats the skin like air (blood beads up); "
-       "between, the contact line holds a drop as a puddle."},
+      Live({"/skin/wetting", T::kNumber, 1.0, "", 0, 1, {},
+            "How far blood wets the skin, for surface tension: 1 hides the blood's surface "
+            "toward the skin (complete wetting, films spread), 0 treats the skin like air "
+            "(blood beads up); between, the contact line holds a drop as a puddle."}),
       // fluid
       {"/fluid/spacing", T::kNumber, 0.001, "m", 2e-5, 0.05, {},
        "Particle spacing; a particle carries spacing³ of blood."},
@@ -52,36 +59,39 @@ std::vector<ParamSpec> MakeTable() {
        "Kernel support radius h over the spacing."},
       {"/fluid/rest_density", T::kNumber, 1060.0, "kg/m³", 100, 20000, {},
        "Rest density ρ0 (whole blood ≈ 1060)."},
-      {"/fluid/viscosity", T::kNumber, 0.0035, "Pa·s", 0, 1e4, {},
-       "Dynamic viscosity of fresh blood μ_fresh (whole blood 3–4 mPa·s at 37 °C)."},
-      {"/fluid/surface_tension", T::kNumber, 0.055, "N/m", 0, 1, {},
-       "Surface tension σ (blood ≈ 0.052 at 37 °C, 0.056 at 22 °C); 0 switches the stage off."},
+      Live({"/fluid/viscosity", T::kNumber, 0.0035, "Pa·s", 0, 1e4, {},
+            "Dynamic viscosity of fresh blood μ_fresh (whole blood 3–4 mPa·s at 37 °C). A live "
+            "change sets every particle's μ at once (through the hardening curve when hardening "
+            "is on)."}),
+      Live({"/fluid/surface_tension", T::kNumber, 0.055, "N/m", 0, 1, {},
+            "Surface tension σ (blood ≈ 0.052 at 37 °C, 0.056 at 22 °C); 0 switches the stage "
+            "off."}),
       {"/fluid/pressure", T::kString, "tait", "", 0, 0, {"mcg03", "tait", "dfsph"},
        "Pressure: mcg03 is p = k(ρ − ρ0) of Müller et al. 2003 (the paper's); tait is the weakly "
        "compressible p = B((ρ/ρ0)⁷ − 1) of Becker & Teschner 2007; dfsph is the implicit, "
        "divergence-free SPH of Bender & Koschier 2017, whose steps are limited by the flow speed "
        "(CFL), not a sound speed."},
-      {"/fluid/pressure_tolerance", T::kNumber, 0.001, "", 1e-6, 0.1, {},
-       "dfsph: mean relative density error at which the solvers stop (0.1 %)."},
-      {"/fluid/pressure_max_iterations", T::kInteger, 100, "", 1, 10000, {},
-       "dfsph: iteration cap of each solve."},
+      Live({"/fluid/pressure_tolerance", T::kNumber, 0.001, "", 1e-6, 0.1, {},
+            "dfsph: mean relative density error at which the solvers stop (0.1 %)."}),
+      Live({"/fluid/pressure_max_iterations", T::kInteger, 100, "", 1, 10000, {},
+            "dfsph: iteration cap of each solve."}),
       {"/fluid/viscosity_solver", T::kString, nullptr, "", 0, 0, {"explicit", "implicit"},
        "Viscosity integration. explicit: paper eq. (4), limits the step to 0.125 spacing²ρ/μ; "
        "implicit: Weiler et al. 2018 solved backward by conjugate gradients, no step limit (scab "
        "of any viscosity). null: implicit when hardening is on, else explicit."},
-      {"/fluid/viscosity_tolerance", T::kNumber, 1e-4, "", 1e-12, 0.1, {},
-       "Implicit viscosity: relative residual at which conjugate gradients stop."},
-      {"/fluid/viscosity_max_iterations", T::kInteger, 100, "", 1, 10000, {},
-       "Implicit viscosity: iteration cap of conjugate gradients per step."},
+      Live({"/fluid/viscosity_tolerance", T::kNumber, 1e-4, "", 1e-12, 0.1, {},
+            "Implicit viscosity: relative residual at which conjugate gradients stop."}),
+      Live({"/fluid/viscosity_max_iterations", T::kInteger, 100, "", 1, 10000, {},
+            "Implicit viscosity: iteration cap of conjugate gradients per step."}),
       {"/fluid/stiffness", T::kNumber, 0.0, "m²/s²", 0, 1e9, {},
        "mcg03 gas constant k; 0: the square of the speed of sound."},
       {"/fluid/speed_of_sound", T::kNumber, 0.0, "m/s", 0, 1e4, {},
        "Numerical speed of sound; 0: ten times the scene's expected speed (from the fall height "
        "along gravity and the initial velocities), at least 2 m/s."},
-      {"/fluid/artificial_viscosity", T::kNumber, 0.05, "", 0, 1, {},
-       "Monaghan's artificial viscosity α on approaching particles: damps the acoustic noise of "
-       "the weakly compressible pressure (effective kinematic viscosity about α·c·spacing/10). "
-       "0 for validation against viscous closed forms."},
+      Live({"/fluid/artificial_viscosity", T::kNumber, 0.05, "", 0, 1, {},
+            "Monaghan's artificial viscosity α on approaching particles: damps the acoustic "
+            "noise of the weakly compressible pressure (effective kinematic viscosity about "
+            "α·c·spacing/10). 0 for validation against viscous closed forms."}),
       // blocks
       {"/blocks/*/min", T::kVec3, nullptr, "m", -1e3, 1e3, {}, "Lower corner of a box of blood.", true},
       {"/blocks/*/max", T::kVec3, nullptr, "m", -1e3, 1e3, {}, "Upper corner of a box of blood.", true},
@@ -89,36 +99,38 @@ std::vector<ParamSpec> MakeTable() {
        "Initial velocity of the box's blood."},
       // adsorption
       {"/adsorption/enabled", T::kBool, true, "", 0, 0, {}, "Switches adsorption (eq. 3) on."},
-      {"/adsorption/k", T::kNumber, 2.5e-18, "m⁸/s²", 0, 1e-3, {},
-       "Van der Waals strength k of eq. (3): acceleration k/(d − d_adsorb)⁷."},
-      {"/adsorption/d_adsorb", T::kNumber, -0.002, "m", -1, 0, {},
-       "Distance constant of eq. (3); ≤ 0 keeps the force bounded, since particles keep at "
-       "least half a spacing from the skin."},
-      {"/adsorption/a_adsorb", T::kNumber, 20.0, "m/s²", 0, 1e5, {},
-       "Constant acceleration toward the skin within the cut-off (eq. 3). About 2 g: it holds a "
-       "3.5 mm film under an overhang against gravity and the pull of the film's rim."},
+      Live({"/adsorption/k", T::kNumber, 2.5e-18, "m⁸/s²", 0, 1e-3, {},
+            "Van der Waals strength k of eq. (3): acceleration k/(d − d_adsorb)⁷."}),
+      Live({"/adsorption/d_adsorb", T::kNumber, -0.002, "m", -1, 0, {},
+            "Distance constant of eq. (3); ≤ 0 keeps the force bounded, since particles keep at "
+            "least half a spacing from the skin."}),
+      Live({"/adsorption/a_adsorb", T::kNumber, 20.0, "m/s²", 0, 1e5, {},
+            "Constant acceleration toward the skin within the cut-off (eq. 3). About 2 g: it "
+            "holds a 3.5 mm film under an overhang against gravity and the pull of the film's "
+            "rim."}),
       {"/adsorption/cutoff", T::kNumber, 0.004, "m", 0, 0.1, {},
        "Adsorption acts only on particles within this distance of the skin."},
       // hardening
       {"/hardening/enabled", T::kBool, true, "", 0, 0, {}, "Switches hardening (paper §2.3) on."},
-      {"/hardening/t_start", T::kNumber, 300.0, "s", 0, 1e6, {},
-       "Timer value where μ starts to rise (Lee–White clotting time 5–10 min)."},
-      {"/hardening/t_congealed", T::kNumber, 600.0, "s", 0, 1e6, {},
-       "Timer value where μ reaches mu_congealed; must exceed t_start."},
-      {"/hardening/mu_congealed", T::kNumber, 3.5, "Pa·s", 0, 1e7, {},
-       "Viscosity of fully congealed blood (scab)."},
-      {"/hardening/curve", T::kString, "linear", "", 0, 0, {"linear", "loglinear"},
-       "μ between t_start and t_congealed: linear (paper fig. 1a) or log-linear."},
-      {"/hardening/rates/surface", T::kNumber, 1.0, "", 0, 1e3, {},
-       "Timer rate of surface particles (layer 0)."},
-      {"/hardening/rates/subsurface", T::kNumber, 0.5, "", 0, 1e3, {},
-       "Timer rate of subsurface particles (layer 1)."},
-      {"/hardening/rates/interior", T::kNumber, 0.1, "", 0, 1e3, {},
-       "Timer rate of interior particles (layer 2)."},
-      {"/hardening/time_scale", T::kNumber, 1.0, "", 0, 1e6, {},
-       "Multiplies every rate: 60 makes a minute of clotting take a simulated second (demos)."},
-      {"/hardening/freeze_congealed", T::kBool, true, "", 0, 0, {},
-       "Fully congealed particles (scab) stop moving and act as a solid for fresh blood."},
+      Live({"/hardening/t_start", T::kNumber, 300.0, "s", 0, 1e6, {},
+            "Timer value where μ starts to rise (Lee–White clotting time 5–10 min)."}),
+      Live({"/hardening/t_congealed", T::kNumber, 600.0, "s", 0, 1e6, {},
+            "Timer value where μ reaches mu_congealed; must exceed t_start."}),
+      Live({"/hardening/mu_congealed", T::kNumber, 3.5, "Pa·s", 0, 1e7, {},
+            "Viscosity of fully congealed blood (scab)."}),
+      Live({"/hardening/curve", T::kString, "linear", "", 0, 0, {"linear", "loglinear"},
+            "μ between t_start and t_congealed: linear (paper fig. 1a) or log-linear."}),
+      Live({"/hardening/rates/surface", T::kNumber, 1.0, "", 0, 1e3, {},
+            "Timer rate of surface particles (layer 0)."}),
+      Live({"/hardening/rates/subsurface", T::kNumber, 0.5, "", 0, 1e3, {},
+            "Timer rate of subsurface particles (layer 1)."}),
+      Live({"/hardening/rates/interior", T::kNumber, 0.1, "", 0, 1e3, {},
+            "Timer rate of interior particles (layer 2)."}),
+      Live({"/hardening/time_scale", T::kNumber, 1.0, "", 0, 1e6, {},
+            "Multiplies every rate: 60 makes a minute of clotting take a simulated second "
+            "(demos)."}),
+      Live({"/hardening/freeze_congealed", T::kBool, true, "", 0, 0, {},
+            "Fully congealed particles (scab) stop moving and act as a solid for fresh blood."}),
       // wounds
       {"/wounds/*/stroke", T::kPointList, nullptr, "m", -1e3, 1e3, {},
        "The cut as drawn: two or more points, each projected to the closest point of the skin "
@@ -147,8 +159,11 @@ std::vector<ParamSpec> MakeTable() {
       {"/wounds/*/max_projection_distance", T::kNumber, 0.005, "m", 0, 0.1, {},
        "A stroke point farther than this from the skin is an error."},
       // gravity, domain, time
-      {"/gravity", T::kVec3, json::array({0, -9.81, 0}), "m/s²", -1e3, 1e3, {},
-       "Gravitational acceleration."},
+      Live({"/gravity", T::kVec3, json::array({0, -9.81, 0}), "m/s²", -1e3, 1e3, {},
+            "Gravitational acceleration. A live change keeps the speed of sound chosen at the "
+            "start (/fluid/speed_of_sound 0 derives it from the scene's gravity), so a much "
+            "stronger gravity compresses the blood more; give /fluid/speed_of_sound for runs "
+            "whose gravity will grow."}),
       {"/domain/min", T::kVec3, nullptr, "m", -1e3, 1e3, {},
        "Lower corner; null: the bounds of skin and blood, less the margin."},
       {"/domain/max", T::kVec3, nullptr, "m", -1e3, 1e3, {},
@@ -159,28 +174,30 @@ std::vector<ParamSpec> MakeTable() {
        "periodic wraps them."},
       {"/domain/margin", T::kNumber, 0.05, "m", 0, 100, {},
        "Margin of the computed domain around skin and blood."},
-      {"/time/duration", T::kNumber, 5.0, "s", 0, 1e6, {}, "Simulated time of a run."},
+      Live({"/time/duration", T::kNumber, 5.0, "s", 0, 1e6, {}, "Simulated time of a run."}),
       // surface
       {"/surface/enabled", T::kBool, true, "", 0, 0, {},
        "Switches the blood surface (paper §2.5) on: a mesh per frame, for exports and the viewer."},
-      {"/surface/voxel", T::kNumber, nullptr, "m", 1e-6, 0.05, {},
-       "Marching-cubes grid step; null: half the particle spacing."},
-      {"/surface/particle_radius", T::kNumber, nullptr, "m", 1e-6, 0.1, {},
-       "Radius each particle gives the blood in the distance field of Zhu & Bridson 2005; "
-       "null: 0.75 spacing (a film one particle thick meshes 1.5 spacings thick)."},
-      {"/surface/support", T::kNumber, nullptr, "m", 1e-6, 0.2, {},
-       "Radius of the particles averaged into the field at a point; null: the kernel radius."},
-      {"/surface/smoothing", T::kInteger, 2, "", 0, 50, {},
-       "Taubin λ|μ smoothing passes over the mesh against the blobby look of particle "
-       "surfaces (docs/surface.md measures it); 0: the raw marching-cubes mesh."},
-      {"/surface/skin_overlap", T::kNumber, nullptr, "m", 0, 0.01, {},
-       "The blood surface continues this far into the skin and stops there, so blood lying on "
-       "the skin meets it with neither a gap nor coincident faces; null: a quarter spacing."},
+      Live({"/surface/voxel", T::kNumber, nullptr, "m", 1e-6, 0.05, {},
+            "Marching-cubes grid step; null: half the particle spacing."}),
+      Live({"/surface/particle_radius", T::kNumber, nullptr, "m", 1e-6, 0.1, {},
+            "Radius each particle gives the blood in the distance field of Zhu & Bridson 2005; "
+            "null: 0.75 spacing (a film one particle thick meshes 1.5 spacings thick)."}),
+      Live({"/surface/support", T::kNumber, nullptr, "m", 1e-6, 0.2, {},
+            "Radius of the particles averaged into the field at a point; null: the kernel "
+            "radius."}),
+      Live({"/surface/smoothing", T::kInteger, 2, "", 0, 50, {},
+            "Taubin λ|μ smoothing passes over the mesh against the blobby look of particle "
+            "surfaces (docs/surface.md measures it); 0: the raw marching-cubes mesh."}),
+      Live({"/surface/skin_overlap", T::kNumber, nullptr, "m", 0, 0.01, {},
+            "The blood surface continues this far into the skin and stops there, so blood lying "
+            "on the skin meets it with neither a gap nor coincident faces; null: a quarter "
+            "spacing."}),
       {"/time/fps", T::kNumber, 30.0, "1/s", 0.1, 1e4, {}, "Frames per simulated second."},
-      {"/time/cfl", T::kNumber, 0.4, "", 0.01, 10.0, {},
-       "Courant number: dt ≤ cfl·spacing/(c + v_max) (dfsph: spacing/v_max). Above 1 is for "
-       "stability studies."},
-      {"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."},
+      Live({"/time/cfl", T::kNumber, 0.4, "", 0.01, 10.0, {},
+            "Courant number: dt ≤ cfl·spacing/(c + v_max) (dfsph: spacing/v_max). Above 1 is "
+            "for stability studies."}),
+      Live({"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."}),
   };
 }
 
@@ -219,7 +236,7 @@ nlohmann::json ParamTableJson() {
   json out = json::array();
   for (const auto& p : ParamTable()) {
     json e = {{"pointer", p.pointer}, {"type", TypeName(p.type)}, {"default", p.default_value},
-              {"unit", p.unit}, {"description", p.description}};
+              {"unit", p.unit}, {"description", p.description}, {"live", p.live}};
     if (HasRange(p.type)) {
       e["min"] = p.min;
       e["max"] = p.max;
@@ -242,9 +259,11 @@ std::string ParamTableMarkdown() {
      << "wound stage. `*` stands for an index into the `blocks` or `wounds` list; `required` keys "
      << "must be given, `null` defaults are computed as the description says. "
      << "`bleedsim scene --print-default` "
-     << "prints the built-in default scene with every key.\n\n"
-     << "| key | type | default | unit | range | description |\n"
-     << "|---|---|---|---|---|---|\n";
+     << "prints the built-in default scene with every key. Keys marked `live` may change while a "
+     << "simulation runs (a session's update): the stages are rebuilt from the new values and the "
+     << "particles and wounds kept; the others need a new simulation.\n\n"
+     << "| key | type | default | unit | range | live | description |\n"
+     << "|---|---|---|---|---|---|---|\n";
   for (const auto& p : ParamTable()) {
     std::string range;
     if (HasRange(p.type)) {
@@ -258,9 +277,43 @@ std::string ParamTableMarkdown() {
     }
     const std::string def = p.required ? "required" : p.default_value.dump();
     md << "| `" << p.pointer << "` | " << TypeName(p.type) << " | `" << def << "` | " << p.unit
-       << " | " << range << " | " << p.description << " |\n";
+       << " | " << range << " | " << (p.live ? "live" : "") << " | " << p.description << " |\n";
   }
   return md.str();
+}
+
+std::vector<std::string> NonLiveChanges(const json& before, const json& after) {
+  std::vector<std::string> out;
+  const auto add = [&out](const std::string& pointer) {
+    if (std::find(out.begin(), out.end(), pointer) == out.end()) out.push_back(pointer);
+  };
+  for (const json& op : json::diff(before, after)) {
+    const std::string path = op["path"].get<std::string>();
+    // A list entry changes as a whole: its index shifts what the simulation set up from it.
+    const std::string top = path.substr(0, path.find('/', 1));
+    if (top == "/blocks" || top == "/wounds") {
+      add(top);
+      continue;
+    }
+    // The declared key at or above the changed path (an element of /gravity is /gravity) ...
+    const ParamSpec* key = nullptr;
+    for (const auto& spec : ParamTable()) {
+      if (path == spec.pointer || path.starts_with(spec.pointer + "/")) key = &spec;
+    }
+    if (key) {
+      if (!key->live) add(key->pointer);
+      continue;
+    }
+    // ... or a whole section added or removed: live only when every key in it is.
+    bool live = false;
+    for (const auto& spec : ParamTable()) {
+      if (!spec.pointer.starts_with(path + "/")) continue;
+      live = spec.live;
+      if (!live) break;
+    }
+    if (!live) add(path.empty() ? "/" : path);
+  }
+  return out;
 }
 
 }  // namespace bleedsim
