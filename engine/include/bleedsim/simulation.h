@@ -145,9 +145,23 @@ class Simulation {
   /// @throw InputError naming what does not match (magic, version, particle spacing, particle
   /// count vs columns, wound count, a wound's cut) or a truncated stream.
   void RestoreState(std::istream& in);
+  /// @brief Applies a scene that differs from GetScene() only in live keys (see NonLiveChanges
+  /// and the `live` column of docs/scene.md), between steps. Stages are rebuilt from the new
+  /// values; wound models and particle state are kept, except that every particle's μ follows
+  /// a new /fluid/viscosity or hardening curve at once. The speed of sound stays the one chosen
+  /// at construction (see /gravity).
+  /// @param next a scene from LoadScene(), e.g. of GetScene().resolved merge-patched with the
+  /// change; its wounds must equal the running ones (AddWound's included).
+  /// @throw SceneError (an InputError) naming the first key that differs and may not change
+  /// live; the simulation is then left as it was.
+  void UpdateParams(const Scene& next);
 
  private:
   void AddWoundModel(const WoundParams& wound, int index);
+  /// @brief Creates the scene's stage pipeline anew, keeping the wounds stage (it holds the
+  /// wound models), links the implicit solvers into the integration, and sets what steps take
+  /// from the scene (the freeze threshold).
+  void AssembleStages();
 
   std::unique_ptr<detail::SimState> state_;
   std::vector<std::unique_ptr<detail::Stage>> stages_;

@@ -9,6 +9,7 @@
 #include "wounds/wound_stage.h"
 
 #include <bleedsim/errors.h>
+#include <bleedsim/params.h>
 
 #include <tbb/task_arena.h>
 
@@ -67,6 +68,17 @@ double ExpectedSpeed(const Scene& scene, const Skin* skin) {
   }
   if (hi > lo) v = std::max(v, std::sqrt(2.0 * g * (hi - lo)));
   return v;
+}
+
+// The surface's sparse grid keys its bricks with 21 bits an axis: the voxel must not be too fine
+// for the domain.
+void CheckSurfaceVoxel(const SurfaceParams& surface, const DomainParams& domain) {
+  if (!surface.enabled) return;
+  const double reach = std::max(domain.min.cwiseAbs().maxCoeff(), domain.max.cwiseAbs().maxCoeff());
+  if (reach / (8.0 * surface.voxel) > double(1 << 19)) {
+    throw SceneError("/surface/voxel",
+                     "is too fine for a domain reaching " + std::to_string(reach) + " m");
+  }
 }
 
 constexpr char kStateMagic[8] = {'B', 'L', 'D', 'S', 'T', 'A', 'T', 'E'};
@@ -133,9 +145,7 @@ Simulation::Simulation(Scene scene, SimulationOptions options)
   if (sc.fluid.pressure == "mcg03" && sc.fluid.stiffness > 0) s.sound_speed = std::sqrt(sc.fluid.stiffness);
   for (int a = 0; a < 3; ++a) s.any_wall |= sc.domain.boundary[a] == AxisBoundary::kWall;
   if (skin || s.any_wall) s.wall.emplace(s.kernels, spacing, s.mass, s.rho0);
-  if (sc.hardening.enabled && sc.hardening.freeze_congealed) {
-    s.freeze_threshold = static_cast<float>(sc.hardening.t_congealed);
-  }
+  CheckSurfaceVoxel(sc.surface, sc.domain);
 
   // Fill the blocks with particles on a lattice; drop those inside or touching the skin.
   std::size_t lattice_points = 0;
@@ -183,8 +193,28 @@ Simulation::Simulation(Scene scene, SimulationOptions options)
     for (std::size_t i = 0; i < s.ps.Size(); ++i) detail::UpdateSkinContact(s, i, false);
   }
 
+  AssembleStages();
+  for (std::size_t w = 0; w < sc.wounds.size(); ++w) {
+    AddWoundModel(sc.wounds[w], static_cast<int>(w));
+  }
+}
+
+void Simulation::AssembleStages() {
+  SimState& s = *state_;
+  const Scene& sc = impl_->scene;
+  // The wounds stage holds the wound models and their state: it carries over (the scene lists
+  // every wound, AddWound's too, so the names below include it).
+  std::unique_ptr<detail::Stage> wounds;
+  for (auto& stage : stages_) {
+    if (stage.get() == impl_->wounds) wounds = std::move(stage);
+  }
+  stages_.clear();
+  impl_->integrate = nullptr;
+  impl_->wounds = nullptr;
+  impl_->viscosity_index = impl_->integrate_index = impl_->pressure_index = -1;
   for (const auto& name : detail::StageNamesFor(sc)) {
-    stages_.push_back(detail::CreateStage(name, s));
+    stages_.push_back(name == "wounds" && wounds ? std::move(wounds)
+                                                 : detail::CreateStage(name, s));
     if (name == "integrate") impl_->integrate = static_cast<detail::Integrate*>(stages_.back().get());
     if (name == "wounds") impl_->wounds = static_cast<detail::WoundsStage*>(stages_.back().get());
     if (name == "viscosity") impl_->viscosity_index = static_cast<int>(stages_.size()) - 1;
@@ -202,14 +232,36 @@ Simulation::Simulation(Scene scene, SimulationOptions options)
       impl_->pressure_index = static_cast<int>(k);
     }
   }
-  if (sc.surface.enabled) {
-    // Brick keys hold 21 bits an axis.
-    const double reach = std::max(sc.domain.min.cwiseAbs().maxCoeff(), sc.domain.max.cwiseAbs().maxCoeff());
-    if (reach / (8.0 * sc.surface.voxel) > double(1 << 19)) {
-      throw SceneError("/surface/voxel", "is too fine for a domain reaching " + std::to_string(reach) + " m");
-    }
+  s.freeze_threshold = sc.hardening.enabled && sc.hardening.freeze_congealed
+                           ? static_cast<float>(sc.hardening.t_congealed)
+                           : std::numeric_limits<float>::infinity();
+}
+
+void Simulation::UpdateParams(const Scene& next) {
+  const std::vector<std::string> fixed = NonLiveChanges(impl_->scene.resolved, next.resolved);
+  if (!fixed.empty()) {
+    std::string others;
+    for (std::size_t k = 1; k < fixed.size(); ++k) others += (k > 1 ? ", " : "") + fixed[k];
+    throw SceneError(fixed.front(),
+                     "cannot change while a simulation runs; it needs a new one" +
+                         (others.empty() ? std::string() : " (so do " + others + ")"));
   }
-  for (std::size_t w = 0; w < sc.wounds.size(); ++w) AddWoundModel(sc.wounds[w], static_cast<int>(w));
+  Scene& sc = impl_->scene;
+  CheckSurfaceVoxel(next.surface, sc.domain);
+  // Assign into the scene the state refers to; keep the domain the constructor computed.
+  const DomainParams domain = sc.domain;
+  sc = next;
+  sc.domain = domain;
+  // μ follows the new viscosity (or hardening curve) now, not at the next hardening stage.
+  SimState& s = *state_;
+  for (std::size_t i = 0; i < s.ps.Size(); ++i) {
+    s.ps.mu[i] = static_cast<float>(
+        sc.hardening.enabled
+            ? detail::HardeningUeda::Viscosity(sc.hardening, sc.fluid.viscosity, s.ps.timer[i])
+            : sc.fluid.viscosity);
+  }
+  AssembleStages();
+  if (impl_->wounds) impl_->wounds->SetViscosity(sc.fluid.viscosity);
 }
 
 void Simulation::SaveState(std::ostream& out) const {

@@ -1,5 +1,6 @@
 // Tests of what a server asks of a running simulation: a saved and restored state continues as
-// the original does, and a surface is built on demand.
+// the original does, live keys change between steps and the others are refused, and a surface
+// is built on demand.
 #include <bleedsim/errors.h>
 #include <bleedsim/simulation.h>
 
@@ -201,6 +202,84 @@ TEST(Checkpoint, WoundCountMismatchIsRefused) {
 json Block() {
   return {{"blocks", {{{"min", {0, 0, 0}}, {"max", {0.006, 0.006, 0.006}}}}},
           {"domain", {{"boundary", {"open", "wall", "open"}}}}};
+}
+
+TEST(LiveParams, ViscosityChangesTheParticlesMuAndTheRunGoesOn) {
+  Simulation sim(LoadScene(Block()));
+  ASSERT_EQ(sim.GetScene().fluid.viscosity_solver, "explicit");
+  sim.AdvanceFrame();
+  const std::size_t n = sim.Particles().Size();
+  const std::vector<std::string> stages = sim.StageNames();
+  json next = sim.GetScene().resolved;
+  next["fluid"]["viscosity"] = 0.02;
+  next["gravity"] = {0.0, -5.0, 0.0};
+  sim.UpdateParams(LoadScene(next));
+  EXPECT_EQ(sim.GetScene().fluid.viscosity, 0.02);
+  EXPECT_EQ(sim.GetScene().resolved, next);
+  EXPECT_EQ(sim.StageNames(), stages);
+  for (const float mu : sim.Particles().mu) ASSERT_EQ(mu, 0.02f);
+  const double t = sim.Time();
+  for (int k = 0; k < 2; ++k) sim.AdvanceFrame();
+  EXPECT_GT(sim.Time(), t);
+  EXPECT_EQ(sim.Particles().Size(), n);
+  for (const float mu : sim.Particles().mu) ASSERT_EQ(mu, 0.02f);
+
+  // Surface tension to 0 takes its stage away; back on brings it back.
+  next["fluid"]["surface_tension"] = 0.0;
+  sim.UpdateParams(LoadScene(next));
+  const std::vector<std::string> without = sim.StageNames();
+  EXPECT_EQ(std::count(without.begin(), without.end(), "surface_tension"), 0);
+  sim.AdvanceFrame();
+  next["fluid"]["surface_tension"] = 0.05;
+  sim.UpdateParams(LoadScene(next));
+  EXPECT_EQ(sim.StageNames(), stages);
+  sim.AdvanceFrame();
+}
+
+TEST(LiveParams, NonLiveKeysAreRefusedNamingTheKey) {
+  Simulation sim(LoadScene(Block()));
+  sim.AdvanceFrame();
+  json next = sim.GetScene().resolved;
+  next["fluid"]["spacing"] = 0.002;
+  next["fluid"]["viscosity"] = 0.02;
+  try {
+    sim.UpdateParams(LoadScene(next));
+    ADD_FAILURE() << "changed the spacing of a running simulation";
+  } catch (const SceneError& e) {
+    EXPECT_EQ(e.Pointer(), "/fluid/spacing");
+  }
+  EXPECT_EQ(sim.GetScene().fluid.spacing, 0.001);
+  EXPECT_EQ(sim.GetScene().fluid.viscosity, 0.0035);
+  next = sim.GetScene().resolved;
+  next["blocks"][0]["velocity"] = {0.0, 1.0, 0.0};
+  next["hardening"] = json::object();
+  try {
+    sim.UpdateParams(LoadScene(next));
+    ADD_FAILURE() << "changed a block and switched hardening on in a running simulation";
+  } catch (const SceneError& e) {
+    EXPECT_EQ(e.Pointer(), "/blocks");
+    EXPECT_NE(std::string(e.what()).find("/hardening/enabled"), std::string::npos) << e.what();
+  }
+}
+
+TEST(LiveParams, WoundsAndTheirStateAreKept) {
+  Simulation sim(LoadScene(TiltedPlane()));
+  sim.AddWound(kCut);
+  for (int k = 0; k < 3; ++k) sim.AdvanceFrame();
+  const WoundInfo before = sim.Wounds().at(0);
+  ASSERT_GT(before.in_vivo, 0u);
+  json next = sim.GetScene().resolved;
+  next["fluid"]["viscosity"] = 0.005;
+  next["adsorption"]["a_adsorb"] = 10.0;
+  sim.UpdateParams(LoadScene(next));
+  ASSERT_EQ(sim.Wounds().size(), 1u);
+  const WoundInfo after = sim.Wounds()[0];
+  EXPECT_EQ(after.in_vivo, before.in_vivo);
+  EXPECT_EQ(after.emitted, before.emitted);
+  EXPECT_EQ(after.held_volume, before.held_volume);
+  EXPECT_EQ(sim.StageNames().back(), "wounds");
+  for (int k = 0; k < 2; ++k) sim.AdvanceFrame();
+  EXPECT_GT(sim.Wounds()[0].bled_volume, before.bled_volume);
 }
 
 TEST(Surface, BuiltOnDemandWhileFramesBuildNone) {

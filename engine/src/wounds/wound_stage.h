@@ -83,6 +83,9 @@ class WoundModel {
   /// @brief The closed form of the model's outflow, m³/s, for drive a: per column of the slit,
   /// a·d = K·d·u + u²/2 (drive against drag, plus the kinetic energy of the outflow).
   double ModelRate(double a) const;
+  /// @brief The blood's viscosity μ, Pa·s: the slit's drag and the bled particles' μ (a live
+  /// change of /fluid/viscosity).
+  void SetViscosity(double mu) { mu_ = mu; }
 
   /// @brief Writes what changes while the wound bleeds: in-vivo particles, held volumes, open
   /// fractions, counters (not what the constructor derives from params and path).
@@ -159,6 +162,10 @@ class WoundsStage final : public Stage {
   void Run(SimState& s) override;
   void Add(std::unique_ptr<WoundModel> wound) { wounds_.push_back(std::move(wound)); }
   const std::vector<std::unique_ptr<WoundModel>>& Wounds() const { return wounds_; }
+  /// @brief Sets every wound's viscosity (see WoundModel::SetViscosity).
+  void SetViscosity(double mu) {
+    for (auto& w : wounds_) w->SetViscosity(mu);
+  }
   /// @brief Writes the wound count and each wound's state.
   void Save(BinaryWriter& out) const;
   /// @brief Reads what Save() wrote; on error every wound is left as it was.
