@@ -65,6 +65,9 @@ struct CameraFocus {
 void WriteSurface(const std::string& path, MeshFormat format, const SurfaceMesh& blood,
                   const TriangleMesh* skin, const CameraFocus& focus = {});
 
+/// @brief The mesh as glTF 2.0 binary (.glb) bytes, as WriteSurface writes it.
+std::string EncodeGlb(const SurfaceMesh& mesh);
+
 /// @brief The realistic palette: fresh bright red (h = 0) drying to dark brown-red (h = 1), sRGB.
 Eigen::Vector3f RealisticColour(float hardening);
 

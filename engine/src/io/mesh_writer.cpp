@@ -76,8 +76,10 @@ void WriteObj(const std::string& path, const SurfaceMesh& m) {
   Finish(out, path);
 }
 
+}  // namespace
+
 // glTF 2.0 binary (Khronos spec §4.4): a JSON chunk and a BIN chunk, each 4-byte aligned.
-void WriteGlb(const std::string& path, const SurfaceMesh& m) {
+std::string EncodeGlb(const SurfaceMesh& m) {
   const std::size_t nv = m.vertices.size();
   std::vector<char> bin;
   auto append = [&bin](const void* data, std::size_t bytes) {
@@ -144,12 +146,22 @@ void WriteGlb(const std::string& path, const SurfaceMesh& m) {
   const std::uint32_t header[3] = {0x46546C67u, 2u, u32(12 + 8 + text.size() + 8 + bin.size())};
   const std::uint32_t json_chunk[2] = {u32(text.size()), 0x4E4F534Au};
   const std::uint32_t bin_chunk[2] = {u32(bin.size()), 0x004E4942u};
+  std::string glb;
+  glb.reserve(header[2]);
+  glb.append(reinterpret_cast<const char*>(header), 12);
+  glb.append(reinterpret_cast<const char*>(json_chunk), 8);
+  glb.append(text);
+  glb.append(reinterpret_cast<const char*>(bin_chunk), 8);
+  glb.append(bin.data(), bin.size());
+  return glb;
+}
+
+namespace {
+
+void WriteGlb(const std::string& path, const SurfaceMesh& m) {
+  const std::string glb = EncodeGlb(m);
   std::ofstream out = Open(path, true);
-  out.write(reinterpret_cast<const char*>(header), 12);
-  out.write(reinterpret_cast<const char*>(json_chunk), 8);
-  out.write(text.data(), static_cast<std::streamsize>(text.size()));
-  out.write(reinterpret_cast<const char*>(bin_chunk), 8);
-  out.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+  out.write(glb.data(), static_cast<std::streamsize>(glb.size()));
   Finish(out, path);
 }
 
