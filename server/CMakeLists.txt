@@ -1,5 +1,21 @@
-# bleedsim-server: Boost.Beast HTTP (and later WebSocket) over the engine.
+# bleedsim-server: Boost.Beast HTTP and WebSocket over the engine. The Beast-heavy code is in
+# few translation units (http_session, websocket_session, listener, routes); sessions, wire
+# and metrics include no Beast.
 find_package(Boost 1.81 REQUIRED)
-add_executable(bleedsim-server main.cpp listener.cpp http_session.cpp routes.cpp)
-target_link_libraries(bleedsim-server PRIVATE bleedsim::engine Boost::headers CLI11::CLI11 bleedsim_warnings)
+
+# docs/openapi.yaml, built into the binary and served at /api/v1/openapi.yaml.
+set(BLEEDSIM_OPENAPI "${BLEEDSIM_SOURCE_DIR}/docs/openapi.yaml")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${BLEEDSIM_OPENAPI}")
+file(READ "${BLEEDSIM_OPENAPI}" BLEEDSIM_OPENAPI_TEXT)
+configure_file(openapi_text.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/openapi_text.cpp" @ONLY)
+
+add_library(bleedsim_server_core STATIC session.cpp wire.cpp metrics.cpp)
+target_include_directories(bleedsim_server_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(bleedsim_server_core PUBLIC bleedsim::engine bleedsim_proto meshoptimizer::meshoptimizer
+  Boost::headers PRIVATE bleedsim_warnings)
+
+add_executable(bleedsim-server main.cpp server.cpp listener.cpp http_session.cpp websocket_session.cpp routes.cpp
+  "${CMAKE_CURRENT_BINARY_DIR}/openapi_text.cpp")
+target_compile_definitions(bleedsim-server PRIVATE BLEEDSIM_VIEWER_DIR="${BLEEDSIM_SOURCE_DIR}/web_viewer")
+target_link_libraries(bleedsim-server PRIVATE bleedsim_server_core CLI11::CLI11 TBB::tbb bleedsim_warnings)
 install(TARGETS bleedsim-server RUNTIME DESTINATION bin)

@@ -1,7 +1,5 @@
-// Accepts TCP connections and hands each to an HttpSession.
+// Accepts TCP connections and hands each to an HttpSession; over the connection limit, answers 503.
 #pragma once
-
-#include "routes.h"
 
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/strand.hpp>
@@ -11,13 +9,16 @@
 
 namespace bleedsim::server {
 
+struct Server;
+
 class Listener : public std::enable_shared_from_this<Listener> {
  public:
   /// @throw boost::system::system_error when the address cannot be bound.
-  Listener(boost::asio::io_context& ioc, const boost::asio::ip::tcp::endpoint& endpoint,
-           std::shared_ptr<const Routes> routes);
+  Listener(boost::asio::io_context& ioc, const boost::asio::ip::tcp::endpoint& endpoint, Server& server);
   void Run() { DoAccept(); }
-  unsigned short Port() const { return acceptor_.local_endpoint().port(); }
+  /// @brief Stops accepting (the server drains).
+  void Stop();
+  unsigned short Port() const { return port_; }
 
  private:
   void DoAccept();
@@ -25,7 +26,8 @@ class Listener : public std::enable_shared_from_this<Listener> {
 
   boost::asio::io_context& ioc_;
   boost::asio::ip::tcp::acceptor acceptor_;
-  std::shared_ptr<const Routes> routes_;
+  Server& server_;
+  unsigned short port_ = 0;
 };
 
 }  // namespace bleedsim::server

@@ -19,4 +19,12 @@ set_tests_properties(cli.commands PROPERTIES LABELS unit TIMEOUT 300)
 if(BLEEDSIM_BUILD_SERVER)
   add_test(NAME api.server_http COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/api/server_test.sh $<TARGET_FILE:bleedsim-server>)
   set_tests_properties(api.server_http PROPERTIES LABELS api TIMEOUT 60)
+  # Sessions, streams, limits and durability, with node's test runner and npm's ws client.
+  find_program(NODE_PROGRAM node REQUIRED)
+  foreach(name http stream durability)
+    add_test(NAME api.${name} COMMAND ${NODE_PROGRAM} --test --test-reporter=spec
+      ${CMAKE_CURRENT_SOURCE_DIR}/api/${name}_test.mjs)
+    set_tests_properties(api.${name} PROPERTIES LABELS api TIMEOUT 600
+      ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>")
+  endforeach()
 endif()

@@ -24,7 +24,7 @@ expect() {  # expect DESCRIPTION STATUS CONTENT_TYPE PATTERN curl-args...
   grep -q -- "${pattern}" <<<"${body}" || { echo "FAIL: ${what}: body lacks '${pattern}'"; echo "${body}" | head -5; fail=1; }
 }
 expect "healthz" 200 application/json '"ok"' "${url}healthz"
-expect "readyz" 200 application/json '"ok"' "${url}readyz"
+expect "readyz" 200 application/json '"ready"' "${url}readyz"
 expect "schema lists spacing with its range" 200 application/json '"/fluid/spacing"' "${url}api/v1/schema"
 expect "default scene" 200 application/json '"forearm"' "${url}api/v1/scenes/default"
 expect "blade catalogue" 200 application/json '"scalpel"' "${url}api/v1/blades"

@@ -1,0 +1,235 @@
+// Mesh and frame encodings of the wire format. MESHOPT follows meshoptimizer's recipe for
+// transmission: reorder for the vertex cache and fetch, quantize, then the vertex and index codecs.
+#include "wire.h"
+
+#include "bleedsim.pb.h"
+
+#include <bleedsim/errors.h>
+
+#include <meshoptimizer.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+namespace bleedsim::server {
+namespace {
+
+std::string Bytes(const void* data, std::size_t n) {
+  return n ? std::string(static_cast<const char*>(data), n) : std::string();
+}
+
+void FillRaw(const SurfaceMesh& m, wire::Mesh& out) {
+  out.set_encoding(wire::Mesh::RAW);
+  out.set_vertex_count(static_cast<std::uint32_t>(m.vertices.size()));
+  out.set_index_count(static_cast<std::uint32_t>(3 * m.triangles.size()));
+  out.set_positions(Bytes(m.vertices.data(), 12 * m.vertices.size()));
+  out.set_normals(Bytes(m.normals.data(), 12 * m.normals.size()));
+  out.set_indices(Bytes(m.triangles.data(), 12 * m.triangles.size()));
+  std::vector<float> h(m.hardening);
+  h.resize(m.vertices.size(), 0.0f);
+  out.set_hardening(Bytes(h.data(), 4 * h.size()));
+}
+
+void FillMeshopt(const SurfaceMesh& m, wire::Mesh& out) {
+  const std::size_t nv = m.vertices.size(), ni = 3 * m.triangles.size();
+  out.set_encoding(wire::Mesh::MESHOPT);
+  out.set_vertex_count(static_cast<std::uint32_t>(nv));
+  out.set_index_count(static_cast<std::uint32_t>(ni));
+  out.set_vertex_size(8);
+  out.set_normal_size(4);
+  // Reorder: triangles for the vertex cache, then vertices in first-use order.
+  std::vector<std::uint32_t> indices(ni);
+  if (ni) std::memcpy(indices.data(), m.triangles.data(), ni * 4);
+  meshopt_optimizeVertexCache(indices.data(), indices.data(), ni, nv);
+  std::vector<std::uint32_t> remap(nv);
+  const std::size_t used = meshopt_optimizeVertexFetchRemap(remap.data(), indices.data(), ni, nv);
+  meshopt_remapIndexBuffer(indices.data(), indices.data(), ni, remap.data());
+
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (const auto& v : m.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  if (nv == 0) lo = hi = Eigen::Vector3f::Zero();
+  const float scale = std::max((hi - lo).maxCoeff(), 1e-9f);
+  out.add_position_min(lo.x());
+  out.add_position_min(lo.y());
+  out.add_position_min(lo.z());
+  out.set_position_scale(scale);
+
+  std::vector<std::uint16_t> vertices(4 * used, 0);
+  std::vector<float> normals(4 * used, 0.0f);
+  for (std::size_t i = 0; i < nv; ++i) {
+    const std::uint32_t k = remap[i];
+    if (k == ~0u) continue;  // not used by any triangle
+    for (int c = 0; c < 3; ++c) {
+      vertices[4 * k + c] = static_cast<std::uint16_t>(meshopt_quantizeUnorm((m.vertices[i][c] - lo[c]) / scale, 16));
+      normals[4 * k + c] = i < m.normals.size() ? m.normals[i][c] : 0.0f;
+    }
+    const float h = i < m.hardening.size() ? m.hardening[i] : 0.0f;
+    vertices[4 * k + 3] = static_cast<std::uint16_t>(meshopt_quantizeUnorm(std::clamp(h, 0.0f, 1.0f), 16));
+  }
+  out.set_vertex_count(static_cast<std::uint32_t>(used));
+
+  std::vector<unsigned char> buffer(meshopt_encodeVertexBufferBound(used, 8));
+  buffer.resize(meshopt_encodeVertexBuffer(buffer.data(), buffer.size(), vertices.data(), used, 8));
+  out.set_vertex_stream(Bytes(buffer.data(), buffer.size()));
+
+  std::vector<std::int8_t> oct(4 * used, 0);
+  if (used) meshopt_encodeFilterOct(oct.data(), used, 4, 8, normals.data());
+  buffer.assign(meshopt_encodeVertexBufferBound(used, 4), 0);
+  buffer.resize(meshopt_encodeVertexBuffer(buffer.data(), buffer.size(), oct.data(), used, 4));
+  out.set_normal_stream(Bytes(buffer.data(), buffer.size()));
+
+  buffer.assign(meshopt_encodeIndexBufferBound(ni, used), 0);
+  buffer.resize(meshopt_encodeIndexBuffer(buffer.data(), buffer.size(), indices.data(), ni));
+  out.set_index_stream(Bytes(buffer.data(), buffer.size()));
+}
+
+void FillStats(const FrameStats& s, wire::Stats& out) {
+  out.set_frame(static_cast<std::uint64_t>(s.frame));
+  out.set_sim_time(s.sim_time);
+  out.set_wall_time(s.wall_time);
+  out.set_steps(static_cast<std::uint64_t>(s.steps));
+  out.set_dt_min(s.dt_min);
+  out.set_dt_mean(s.dt_mean);
+  out.set_particles(s.particles);
+  out.set_emitted(s.emitted);
+  out.set_removed(s.removed);
+  out.set_bled_volume(s.bled_volume);
+  out.set_inside_skin(s.inside_skin);
+  out.set_density_error_mean(s.density_error_mean);
+  out.set_density_error_max(s.density_error_max);
+  out.set_triangles(s.triangles);
+  for (const auto& [name, seconds] : s.stages) {
+    auto* st = out.add_stages();
+    st->set_name(name);
+    st->set_seconds(seconds);
+  }
+}
+
+void FillMesh(const SurfaceMesh& mesh, MeshEncoding encoding, wire::Mesh& out) {
+  if (encoding == MeshEncoding::kMeshopt) {
+    FillMeshopt(mesh, out);
+  } else {
+    FillRaw(mesh, out);
+  }
+}
+
+}  // namespace
+
+bool ParseMeshEncoding(const std::string& name, MeshEncoding& out) {
+  std::string n(name);
+  std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (n == "raw") {
+    out = MeshEncoding::kRaw;
+  } else if (n == "meshopt") {
+    out = MeshEncoding::kMeshopt;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+const char* MeshEncodingName(MeshEncoding encoding) {
+  return encoding == MeshEncoding::kMeshopt ? "meshopt" : "raw";
+}
+
+std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding) {
+  wire::Mesh out;
+  FillMesh(mesh, encoding, out);
+  return out.SerializeAsString();
+}
+
+std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const SurfaceMesh& mesh,
+                               MeshEncoding encoding) {
+  wire::ServerMessage msg;
+  wire::Frame* f = msg.mutable_frame();
+  f->set_seq(seq);
+  f->set_sim_time(stats.sim_time);
+  FillMesh(mesh, encoding, *f->mutable_blood());
+  FillStats(stats, *f->mutable_stats());
+  return msg.SerializeAsString();
+}
+
+std::string EncodeProblemMessage(int status, const std::string& title, const std::string& detail) {
+  wire::ServerMessage msg;
+  wire::Problem* p = msg.mutable_problem();
+  p->set_type("about:blank");
+  p->set_title(title);
+  p->set_status(status);
+  p->set_detail(detail);
+  return msg.SerializeAsString();
+}
+
+std::string EncodeStateMessage(const nlohmann::json& state) {
+  wire::ServerMessage msg;
+  msg.set_session_state_json(state.dump());
+  return msg.SerializeAsString();
+}
+
+nlohmann::json MeshJson(const SurfaceMesh& m) {
+  nlohmann::json positions = nlohmann::json::array(), normals = nlohmann::json::array(),
+                 indices = nlohmann::json::array();
+  for (const auto& v : m.vertices) positions.insert(positions.end(), {v.x(), v.y(), v.z()});
+  for (const auto& n : m.normals) normals.insert(normals.end(), {n.x(), n.y(), n.z()});
+  for (const auto& t : m.triangles) indices.insert(indices.end(), {t[0], t[1], t[2]});
+  return {{"vertex_count", m.vertices.size()}, {"triangle_count", m.triangles.size()},
+          {"positions", positions}, {"normals", normals}, {"indices", indices}, {"hardening", m.hardening}};
+}
+
+SurfaceMesh SkinSurface(const TriangleMesh& skin) {
+  SurfaceMesh m;
+  m.vertices = skin.vertices;
+  m.normals.assign(skin.vertices.size(), Eigen::Vector3f::Zero());
+  m.hardening.assign(skin.vertices.size(), 0.0f);
+  for (const auto& t : skin.triangles) {
+    const Eigen::Vector3f f = (skin.vertices[t[1]] - skin.vertices[t[0]]).cross(skin.vertices[t[2]] - skin.vertices[t[0]]);
+    for (int e = 0; e < 3; ++e) m.normals[t[e]] += f;
+    m.triangles.push_back({static_cast<std::uint32_t>(t[0]), static_cast<std::uint32_t>(t[1]),
+                           static_cast<std::uint32_t>(t[2])});
+  }
+  for (auto& n : m.normals) n = n.squaredNorm() > 0 ? Eigen::Vector3f(n.normalized()) : Eigen::Vector3f::UnitY();
+  return m;
+}
+
+ClientCommand DecodeClientMessage(const std::string& bytes) {
+  wire::ClientMessage msg;
+  if (!msg.ParseFromString(bytes)) throw InputError("the message is not a bleedsim.wire.ClientMessage");
+  ClientCommand c;
+  auto parse = [](const std::string& text, const char* what) {
+    try {
+      return nlohmann::json::parse(text);
+    } catch (const nlohmann::json::parse_error& e) {
+      throw InputError(std::string(what) + " is not valid JSON: " + e.what());
+    }
+  };
+  switch (msg.kind_case()) {
+    case wire::ClientMessage::kRun:
+      c.kind = ClientCommand::Kind::kRun;
+      c.body = nlohmann::json::object();
+      if (msg.run().until() != 0) c.body["until"] = msg.run().until();
+      if (msg.run().steps() != 0) c.body["steps"] = msg.run().steps();
+      break;
+    case wire::ClientMessage::kPause:
+      c.kind = ClientCommand::Kind::kPause;
+      break;
+    case wire::ClientMessage::kWound:
+      c.kind = ClientCommand::Kind::kWound;
+      c.body = parse(msg.wound().json(), "the wound");
+      break;
+    case wire::ClientMessage::kPatch:
+      c.kind = ClientCommand::Kind::kPatch;
+      c.body = parse(msg.patch().merge_patch_json(), "the patch");
+      break;
+    default:
+      throw InputError("the message carries no command (run, pause, wound or patch)");
+  }
+  return c;
+}
+
+}  // namespace bleedsim::server

@@ -1,0 +1,50 @@
+// The wire format of proto/bleedsim.proto: meshes in the RAW and MESHOPT encodings, frames, and
+// the other encodings of a mesh a client may ask for (binary glTF, JSON).
+#pragma once
+
+#include <bleedsim/simulation.h>
+#include <bleedsim/surface.h>
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace bleedsim::server {
+
+/// @brief How a mesh travels: plain arrays, or meshoptimizer's codecs (see bleedsim.proto).
+enum class MeshEncoding { kRaw, kMeshopt };
+
+/// @brief Parses "raw" or "meshopt" (any case). @return false for anything else.
+bool ParseMeshEncoding(const std::string& name, MeshEncoding& out);
+const char* MeshEncodingName(MeshEncoding encoding);
+
+/// @brief A serialized `bleedsim.wire.Mesh`.
+std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding);
+
+/// @brief A serialized `ServerMessage` holding one frame: sequence number, sim time, the mesh, stats.
+std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const SurfaceMesh& mesh,
+                               MeshEncoding encoding);
+
+/// @brief A serialized `ServerMessage` holding a problem.
+std::string EncodeProblemMessage(int status, const std::string& title, const std::string& detail);
+
+/// @brief A serialized `ServerMessage` holding the session state as JSON text.
+std::string EncodeStateMessage(const nlohmann::json& state);
+
+/// @brief The mesh as JSON: {"positions": [...], "normals": [...], "indices": [...], "hardening": [...]}.
+nlohmann::json MeshJson(const SurfaceMesh& mesh);
+
+/// @brief The skin as a SurfaceMesh (area-weighted vertex normals, hardening 0), for sending.
+SurfaceMesh SkinSurface(const TriangleMesh& skin);
+
+/// @brief A control message a client sent over the socket.
+struct ClientCommand {
+  enum class Kind { kRun, kPause, kWound, kPatch } kind = Kind::kPause;
+  nlohmann::json body;  ///< run: {"until"} or {"steps"}; wound: the wound; patch: the merge patch
+};
+
+/// @brief Parses a serialized `ClientMessage`.
+/// @throw InputError naming what is wrong (not protobuf, no command, JSON that does not parse).
+ClientCommand DecodeClientMessage(const std::string& bytes);
+
+}  // namespace bleedsim::server
