@@ -43,7 +43,7 @@ Scene LoadSceneWithOptions(const SceneOptions& o) {
     if (!in) throw InputError("scene file '" + o.scene_path + "' cannot be read");
     try {
       doc = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {
       throw InputError("scene file '" + o.scene_path + "' is not valid JSON: " + e.what());
     }
     const auto parent = std::filesystem::path(o.scene_path).parent_path();

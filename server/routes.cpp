@@ -122,7 +122,7 @@ bool ParseBody(const Request& req, json& out, Response& problem, json empty_valu
   try {
     out = json::parse(req.body());
     return true;
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     problem = ProblemResponse(req, 400, std::string("the body is not valid JSON: ") + e.what());
     return false;
   }

@@ -65,7 +65,12 @@ void WebsocketSession::OnRead(beast::error_code ec, std::size_t) {
   if (ec) return;  // closed, timed out, or a message over the limit (Beast closes with 1009)
   const std::string bytes = beast::buffers_to_string(buffer_.data());
   buffer_.consume(buffer_.size());
-  Command(bytes);
+  try {
+    Command(bytes);
+  } catch (const std::exception& e) {
+    // Nothing a client sends may escape into the I/O loop.
+    SendControl(std::make_shared<const std::string>(EncodeProblemMessage(500, "Internal Server Error", e.what())));
+  }
   DoRead();
 }
 

@@ -204,7 +204,7 @@ ClientCommand DecodeClientMessage(const std::string& bytes) {
   auto parse = [](const std::string& text, const char* what) {
     try {
       return nlohmann::json::parse(text);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {
       throw InputError(std::string(what) + " is not valid JSON: " + e.what());
     }
   };

@@ -27,4 +27,8 @@ if(BLEEDSIM_BUILD_SERVER)
     set_tests_properties(api.${name} PROPERTIES LABELS api TIMEOUT 600
       ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>")
   endforeach()
+  # A short libFuzzer run over the JSON and protobuf entry points (clang, ASan, UBSan).
+  add_test(NAME api.fuzz COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${BLEEDSIM_SOURCE_DIR}
+    ${CMAKE_BINARY_DIR} 20)
+  set_tests_properties(api.fuzz PROPERTIES LABELS api TIMEOUT 600)
 endif()

@@ -148,6 +148,7 @@ test('wounds and live parameter changes', async () => {
 test('bad scenes: malformed JSON, unknown key, bad value, stroke off the skin, meshes', async () => {
   const post = (body) => api(server, 'POST', '/api/v1/sessions', body, auth);
   problem(await post('{"skin": '), 400, /not valid JSON/);
+  problem(await post('{"time": {"duration": 1e999}}'), 400, /not valid JSON.*overflow/);
   problem(await post({ skin: { shape: 'plane' }, colour: 'red' }), 422, /unknown/, '/colour');
   problem(await post({ fluid: { spacing: -1 } }), 422, undefined, '/fluid/spacing');
   problem(await post({ fluid: { viscosity: 'thick' } }), 422, undefined, '/fluid/viscosity');

@@ -2,7 +2,7 @@
 // skip frames without growing the server, and many sessions with many viewers at once.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { api, openStream, rssKiB, smallScene, startServer, stopServer, waitFor } from './lib.mjs';
+import { api, openStream, rssKiB, smallScene, startServer, stopServer, waitFor, wire } from './lib.mjs';
 
 let server;
 before(async () => { server = await startServer(['--max-sessions', '16']); });
@@ -76,6 +76,9 @@ test('control over the socket: wound, patch, pause, and problems for bad command
   await s.until((st) => st.states.some((x) => x.scene.fluid.surface_tension === 0.04), 10000, 'the patch');
   s.send({ patch: { fluid: { rest_density: 1000 } } });
   await s.until((st) => st.problems.some((p) => p.status === 409 && /rest_density/.test(p.detail)), 10000, 'a 409');
+  s.ws.send(wire.encodeClientMessage({ patch: { fluid: { viscosity: 1 } } }).slice(0, 0));
+  s.ws.send(Buffer.from('\x22\x0e\x0a\x0c{"a": 1e999}', 'latin1'));
+  await s.until((st) => st.problems.some((p) => p.status === 400 && /overflow/.test(p.detail)), 10000, 'a 400 for a huge number');
   s.ws.send(Buffer.from([0xff, 0xff, 0xff]));
   await s.until((st) => st.problems.some((p) => p.status === 400), 10000, 'a 400 for garbage');
   s.send({ run: { until: 10 } });

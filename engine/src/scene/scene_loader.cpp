@@ -417,7 +417,7 @@ Scene LoadSceneFile(const std::string& path) {
   json doc;
   try {
     doc = json::parse(in);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError("scene file '" + path + "' is not valid JSON: " + e.what());
   }
   return LoadScene(doc, std::filesystem::path(path).parent_path().string().empty()
@@ -436,7 +436,7 @@ void ApplySetOverride(json& doc, const std::string& assignment) {
   json value;
   try {
     value = json::parse(assignment.substr(eq + 1));
-  } catch (const json::parse_error&) {
+  } catch (const json::exception&) {
     throw SceneError(pointer, "the value '" + assignment.substr(eq + 1) +
                                   "' is not JSON (strings need quotes: '\"tait\"')");
   }
