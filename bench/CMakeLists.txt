@@ -5,3 +5,9 @@ add_executable(bleedsim_bench step_bench.cpp surface_bench.cpp surface_bench_ope
 target_include_directories(bleedsim_bench PRIVATE ${BLEEDSIM_SOURCE_DIR}/engine/src)
 target_link_libraries(bleedsim_bench PRIVATE bleedsim::engine TBB::tbb OpenVDB::openvdb benchmark::benchmark_main bleedsim_warnings)
 set_source_files_properties(surface_bench_openvdb.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-pedantic")
+
+# The wire encodings' bytes per triangle (the server's wire code; Beast's deflate, header-only).
+if(BLEEDSIM_BUILD_SERVER)
+  add_executable(bleedsim_wire_bench wire_bench.cpp)
+  target_link_libraries(bleedsim_wire_bench PRIVATE bleedsim_server_core bleedsim_warnings)
+endif()

@@ -81,6 +81,12 @@ std::size_t BlockParticles(const Scene& sc) {
   return n > 1e15 ? std::size_t(1e15) : static_cast<std::size_t>(n);
 }
 
+// A blood surface needs positions no finer than a sixth of its voxel (at most a twelfth off).
+float MeshPrecision(const Simulation& sim) {
+  const auto& surface = sim.GetScene().surface;
+  return surface.enabled ? static_cast<float>(surface.voxel / 6.0) : kMeshPrecision;
+}
+
 std::string WoundPointerToBody(const std::string& pointer) {
   // "/wounds/3/stroke/1" → "/stroke/1": the body of POST .../wounds is one wound.
   if (pointer.rfind("/wounds/", 0) != 0) return pointer;
@@ -279,7 +285,8 @@ void Session::Publish(const FrameStats* stats) {
     auto& e = encoded[v->Encoding()];
     if (!e) {
       e = std::make_shared<const std::string>(
-          EncodeFrameMessage(static_cast<std::uint64_t>(sim_->Frame()), *last_stats_, *mesh, v->Encoding()));
+          EncodeFrameMessage(static_cast<std::uint64_t>(sim_->Frame()), *last_stats_, *mesh, v->Encoding(),
+                             MeshPrecision(*sim_)));
     }
   }
   {
@@ -682,7 +689,7 @@ void Registry::Watch(const std::shared_ptr<Session>& s, const std::shared_ptr<Vi
       st.particles = sim.Particles().Size();
       st.triangles = mesh->triangles.size();
       frame = std::make_shared<const std::string>(
-          EncodeFrameMessage(static_cast<std::uint64_t>(sim.Frame()), st, *mesh, v->Encoding()));
+          EncodeFrameMessage(static_cast<std::uint64_t>(sim.Frame()), st, *mesh, v->Encoding(), MeshPrecision(sim)));
       std::lock_guard lock(s->mu_);
       s->mesh_ = mesh;
       s->mesh_frame_ = sim.Frame();

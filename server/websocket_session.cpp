@@ -36,6 +36,8 @@ void WebsocketSession::Run(Request req, beast::flat_buffer buffer) {
   pmd.server_enable = true;
   pmd.client_enable = true;
   pmd.msg_size_threshold = 256;
+  pmd.compLevel = 6;  // zlib's default: within 1 % of level 9 on meshopt frames, at less CPU
+  pmd.memLevel = 8;   // Beast's default of 4 costs ratio
   ws_.set_option(pmd);
   ws_.read_message_max(server_.options.message_limit);
   ws_.binary(true);

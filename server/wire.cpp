@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -34,7 +35,7 @@ void FillRaw(const SurfaceMesh& m, wire::Mesh& out) {
   out.set_hardening(Bytes(h.data(), 4 * h.size()));
 }
 
-void FillMeshopt(const SurfaceMesh& m, wire::Mesh& out) {
+void FillMeshopt(const SurfaceMesh& m, float precision, wire::Mesh& out) {
   const std::size_t nv = m.vertices.size(), ni = 3 * m.triangles.size();
   out.set_encoding(wire::Mesh::MESHOPT);
   out.set_vertex_count(static_cast<std::uint32_t>(nv));
@@ -55,7 +56,9 @@ void FillMeshopt(const SurfaceMesh& m, wire::Mesh& out) {
     hi = hi.cwiseMax(v);
   }
   if (nv == 0) lo = hi = Eigen::Vector3f::Zero();
-  const float scale = std::max((hi - lo).maxCoeff(), 1e-9f);
+  // Positions keep `precision` (finer steps are noise the codec would carry); the decoder needs
+  // only min and scale.
+  const float scale = std::max((hi - lo).maxCoeff(), 65535.0f * precision);
   out.add_position_min(lo.x());
   out.add_position_min(lo.y());
   out.add_position_min(lo.z());
@@ -71,7 +74,8 @@ void FillMeshopt(const SurfaceMesh& m, wire::Mesh& out) {
       normals[4 * k + c] = i < m.normals.size() ? m.normals[i][c] : 0.0f;
     }
     const float h = i < m.hardening.size() ? m.hardening[i] : 0.0f;
-    vertices[4 * k + 3] = static_cast<std::uint16_t>(meshopt_quantizeUnorm(std::clamp(h, 0.0f, 1.0f), 16));
+    // Hardening keeps 8 bits (256 colours of the palettes); the low byte stays zero and costs nothing.
+    vertices[4 * k + 3] = static_cast<std::uint16_t>(meshopt_quantizeUnorm(std::clamp(h, 0.0f, 1.0f), 8) << 8);
   }
   out.set_vertex_count(static_cast<std::uint32_t>(used));
 
@@ -80,11 +84,13 @@ void FillMeshopt(const SurfaceMesh& m, wire::Mesh& out) {
   out.set_vertex_stream(Bytes(buffer.data(), buffer.size()));
 
   std::vector<std::int8_t> oct(4 * used, 0);
-  if (used) meshopt_encodeFilterOct(oct.data(), used, 4, 8, normals.data());
+  // 7-bit octahedral normals: at most about 1° off, below what shading shows.
+  if (used) meshopt_encodeFilterOct(oct.data(), used, 4, 7, normals.data());
   buffer.assign(meshopt_encodeVertexBufferBound(used, 4), 0);
   buffer.resize(meshopt_encodeVertexBuffer(buffer.data(), buffer.size(), oct.data(), used, 4));
   out.set_normal_stream(Bytes(buffer.data(), buffer.size()));
 
+  meshopt_encodeIndexVersion(1);  // the better index codec, which every decoder of 0.14 on reads
   buffer.assign(meshopt_encodeIndexBufferBound(ni, used), 0);
   buffer.resize(meshopt_encodeIndexBuffer(buffer.data(), buffer.size(), indices.data(), ni));
   out.set_index_stream(Bytes(buffer.data(), buffer.size()));
@@ -112,9 +118,9 @@ void FillStats(const FrameStats& s, wire::Stats& out) {
   }
 }
 
-void FillMesh(const SurfaceMesh& mesh, MeshEncoding encoding, wire::Mesh& out) {
+void FillMesh(const SurfaceMesh& mesh, MeshEncoding encoding, float precision, wire::Mesh& out) {
   if (encoding == MeshEncoding::kMeshopt) {
-    FillMeshopt(mesh, out);
+    FillMeshopt(mesh, precision, out);
   } else {
     FillRaw(mesh, out);
   }
@@ -139,19 +145,20 @@ const char* MeshEncodingName(MeshEncoding encoding) {
   return encoding == MeshEncoding::kMeshopt ? "meshopt" : "raw";
 }
 
-std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding) {
+std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding, float precision) {
   wire::Mesh out;
-  FillMesh(mesh, encoding, out);
+  FillMesh(mesh, encoding, precision, out);
   return out.SerializeAsString();
 }
 
 std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const SurfaceMesh& mesh,
-                               MeshEncoding encoding) {
+                               MeshEncoding encoding, float precision) {
   wire::ServerMessage msg;
   wire::Frame* f = msg.mutable_frame();
   f->set_seq(seq);
   f->set_sim_time(stats.sim_time);
-  FillMesh(mesh, encoding, *f->mutable_blood());
+  FillMesh(mesh, encoding, precision, *f->mutable_blood());
+  f->set_finished_unix(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
   FillStats(stats, *f->mutable_stats());
   return msg.SerializeAsString();
 }

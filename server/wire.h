@@ -18,12 +18,17 @@ enum class MeshEncoding { kRaw, kMeshopt };
 bool ParseMeshEncoding(const std::string& name, MeshEncoding& out);
 const char* MeshEncodingName(MeshEncoding encoding);
 
-/// @brief A serialized `bleedsim.wire.Mesh`.
-std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding);
+/// @brief Position precision of MESHOPT meshes by default, m.
+constexpr float kMeshPrecision = 2e-5f;
 
-/// @brief A serialized `ServerMessage` holding one frame: sequence number, sim time, the mesh, stats.
+/// @brief A serialized `bleedsim.wire.Mesh`. MESHOPT positions keep `precision` (m) where the
+/// mesh's extent allows (16 bits an axis); a blood surface needs no finer than a sixth of its voxel.
+std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding, float precision = kMeshPrecision);
+
+/// @brief A serialized `ServerMessage` holding one frame: sequence number, sim time, the mesh,
+/// stats, and the wall-clock time it was finished (for latency).
 std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const SurfaceMesh& mesh,
-                               MeshEncoding encoding);
+                               MeshEncoding encoding, float precision = kMeshPrecision);
 
 /// @brief A serialized `ServerMessage` holding a problem.
 std::string EncodeProblemMessage(int status, const std::string& title, const std::string& detail);

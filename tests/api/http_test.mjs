@@ -104,6 +104,7 @@ test('a session from the default scene: create, list, state, skin, mesh, run, pa
     assert.ok(k in done.stats, `stats lack ${k}`);
   }
   assert.ok(done.particles > 0, 'the cut bled');
+  assert.ok(!('surface' in done.stats.stages), 'no one watched: the surface stage did not run');
   assert.ok(done.wounds[0].rate > 0, 'the wound reports its bleeding rate');
   const mesh = await api(server, 'GET', `/api/v1/sessions/${id}/mesh`);
   assert.ok(mesh.body.triangle_count > 0, 'a mesh is built on demand');
@@ -250,4 +251,32 @@ test('the server and its sessions survived all of the above', async () => {
   assert.equal((await api(server, 'GET', '/healthz')).status, 200);
   assert.ok(server.log.some((l) => { try { return JSON.parse(l).route === '/api/v1/sessions'; } catch { return false; } }),
     'one JSON log line per request');
+});
+
+test('connections over the limit get a 503; idle connections are closed', async () => {
+  const small = await startServer(['--max-connections', '2', '--idle-timeout', '1', '--header-timeout', '5']);
+  try {
+    const port = new URL(small.url).port;
+    const open = () => new Promise((resolve) => { const s = net.connect(port, '127.0.0.1', () => resolve(s)); });
+    const a = await open(), b = await open();
+    await new Promise((r) => setTimeout(r, 100));
+    const third = await new Promise((resolve) => {
+      const s = net.connect(port, '127.0.0.1');
+      let text = '';
+      s.on('data', (d) => { text += d; });
+      s.on('close', () => resolve(text));
+    });
+    assert.match(third, /^HTTP\/1\.1 503/);
+    assert.match(third, /too many connections/);
+    a.destroy();
+    b.destroy();
+    // A kept-alive connection that goes quiet is closed after the idle timeout.
+    const c = await open();
+    c.write('GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n');
+    const t0 = Date.now();
+    await new Promise((resolve) => c.on('close', resolve).on('data', () => {}));
+    assert.ok(Date.now() - t0 < 4000, 'closed within the idle timeout');
+  } finally {
+    await stopServer(small);
+  }
 });

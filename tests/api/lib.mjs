@@ -76,10 +76,10 @@ export async function api(server, method, route, body, headers = {}) {
 }
 
 /** Opens a session's stream; collects decoded messages. */
-export function openStream(server, id, { encoding = 'meshopt', token, paused = false } = {}) {
+export function openStream(server, id, { encoding = 'meshopt', token, paused = false, deflate = true } = {}) {
   const q = new URLSearchParams({ encoding });
   if (token) q.set('access_token', token);
-  const ws = new WebSocket(`${server.url.replace('http', 'ws')}api/v1/sessions/${id}/stream?${q}`);
+  const ws = new WebSocket(`${server.url.replace('http', 'ws')}api/v1/sessions/${id}/stream?${q}`, { perMessageDeflate: deflate });
   const stream = { ws, frames: [], problems: [], states: [], bytes: 0, waiters: [] };
   ws.binaryType = 'nodebuffer';
   ws.on('message', (data) => {

@@ -35,6 +35,7 @@ test('frames decode in both encodings and describe the same surface', async () =
   await Promise.all([raw.opened, opt.opened]);
   await Promise.all([raw.until((s) => s.states.length > 0, 5000, 'state'), opt.until((s) => s.states.length > 0, 5000, 'state')]);
   assert.equal(raw.states[0].id, id);
+  assert.match(raw.ws.extensions, /permessage-deflate/, 'the server accepted permessage-deflate');
   raw.send({ run: { until: 0.5 } });
   const last = (s) => s.frames.length && s.frames[s.frames.length - 1].simTime >= 0.5 - 1e-9;
   await Promise.all([raw.until(last, 60000, 'raw frames'), opt.until(last, 60000, 'meshopt frames')]);
@@ -47,12 +48,12 @@ test('frames decode in both encodings and describe the same surface', async () =
   checkMesh(a.mesh);
   checkMesh(b.mesh);
   assert.equal(a.mesh.indexCount, b.mesh.indexCount);
-  // Same bounding box within the 16-bit quantisation.
+  // Same bounding box within the quantisation: a sixth of the 0.5 mm voxel, so at most 42 µm off.
   const box = (m) => { const lo = [1, 1, 1], hi = [-1, -1, -1];
     for (let i = 0; i < m.vertexCount; ++i) for (let c = 0; c < 3; ++c) {
       lo[c] = Math.min(lo[c], m.positions[3 * i + c]); hi[c] = Math.max(hi[c], m.positions[3 * i + c]); }
     return [...lo, ...hi]; };
-  box(a.mesh).forEach((v, k) => assert.ok(Math.abs(v - box(b.mesh)[k]) < 1e-5, 'same bounds'));
+  box(a.mesh).forEach((v, k) => assert.ok(Math.abs(v - box(b.mesh)[k]) <= 0.0005 / 12 + 1e-6, `same bounds (${v} vs ${box(b.mesh)[k]})`));
   assert.equal(a.stats.particles, b.stats.particles);
   assert.equal(a.stats.triangles * 3, a.mesh.indexCount);
   assert.ok(a.stats.stages.some((st) => st.name === 'surface'), 'the surface stage ran while watched');
@@ -97,17 +98,18 @@ test('control over the socket: wound, patch, pause, and problems for bad command
 
 test('a reader that stops reading skips frames and does not grow the server', async () => {
   const id = await session({ ...smallScene, time: { duration: 100 } });
-  const stalled = openStream(server, id, { encoding: 'raw', paused: true });
+  const stalled = openStream(server, id, { encoding: 'raw', paused: true, deflate: false });
   const live = openStream(server, id, { encoding: 'raw' });
   await Promise.all([stalled.opened, live.opened]);
   await api(server, 'POST', `/api/v1/sessions/${id}/run`, { until: 100 });
   await live.until((s) => s.frames.length >= 20, 60000, 'warm-up frames');
   const before = rssKiB(server.proc.pid);
-  await live.until((s) => s.frames.length >= 120, 120000, 'frames while one reader is stalled');
+  await live.until((s) => s.frames.length >= 400, 120000, 'frames while one reader is stalled');
   const after = rssKiB(server.proc.pid);
   const metrics = (await api(server, 'GET', '/metrics')).body;
   const dropped = Number(metrics.match(/^bleedsim_frames_dropped_total (\d+)$/m)[1]);
-  assert.ok(dropped > 50, `the stalled reader skipped frames (${dropped})`);
+  // Loopback buffers hold some frames; past them, nearly every frame is skipped.
+  assert.ok(dropped > 200, `the stalled reader skipped frames (${dropped} of 400)`);
   assert.ok(after - before < 30 * 1024, `server memory grew by ${after - before} KiB`);
   // The live reader kept getting fresh frames, in order.
   for (let k = 1; k < live.frames.length; ++k) assert.ok(live.frames[k].seq > live.frames[k - 1].seq);
