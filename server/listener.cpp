@@ -47,6 +47,10 @@ void Listener::OnAccept(boost::beast::error_code ec, boost::asio::ip::tcp::socke
     boost::asio::write(socket, boost::asio::buffer(busy), wec);
     socket.close(wec);
   } else {
+    // Frames are large writes followed by small ones: without this, Nagle's algorithm and delayed
+    // acknowledgements hold a frame's tail back by 40 ms.
+    boost::beast::error_code nec;
+    socket.set_option(boost::asio::ip::tcp::no_delay(true), nec);
     std::make_shared<HttpSession>(std::move(socket), server_)->Run();
   }
   DoAccept();

@@ -76,7 +76,10 @@ export function createWire(protobuf, protoText, meshopt) {
     if (msg.frame) {
       const f = msg.frame;
       const stats = root.lookupType('bleedsim.wire.Stats').toObject(f.stats || {}, { longs: Number, defaults: true });
-      return { kind: 'frame', seq: Number(f.seq), simTime: f.sim_time, mesh: decodeMesh(f.blood || {}), stats, bytes: u8.byteLength };
+      return {
+        kind: 'frame', seq: Number(f.seq), simTime: f.sim_time, finishedUnix: f.finished_unix,
+        mesh: decodeMesh(f.blood || {}), stats, bytes: u8.byteLength,
+      };
     }
     if (msg.problem) return { kind: 'problem', status: msg.problem.status, title: msg.problem.title, detail: msg.problem.detail };
     if (msg.session_state_json) return { kind: 'state', state: JSON.parse(msg.session_state_json) };
