@@ -19,3 +19,6 @@ add_executable(bleedsim-server main.cpp server.cpp listener.cpp http_session.cpp
 target_compile_definitions(bleedsim-server PRIVATE BLEEDSIM_VIEWER_DIR="${BLEEDSIM_SOURCE_DIR}/web_viewer")
 target_link_libraries(bleedsim-server PRIVATE bleedsim_server_core CLI11::CLI11 TBB::tbb bleedsim_warnings)
 install(TARGETS bleedsim-server RUNTIME DESTINATION bin)
+# The viewer's files (with its npm packages when installed), served at / by an installed server.
+install(DIRECTORY "${BLEEDSIM_SOURCE_DIR}/web_viewer/" DESTINATION share/bleedsim/web_viewer
+  PATTERN "test" EXCLUDE)

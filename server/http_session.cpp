@@ -128,6 +128,19 @@ void HttpSession::OnReadBody(beast::error_code ec, std::size_t) {
 
 void HttpSession::Answer() {
   auto req = std::make_shared<Request>(parser_->release());
+  const std::string& origin = server_.options.cors_origin;
+  if (!origin.empty() && req->method() == http::verb::options) {
+    // A CORS preflight, answered only for the one origin the server was told to allow.
+    Response res{http::status::no_content, req->version()};
+    res.set(http::field::access_control_allow_origin, origin);
+    res.set(http::field::access_control_allow_methods, "GET, POST, PATCH, DELETE");
+    res.set(http::field::access_control_allow_headers, "Authorization, Content-Type");
+    res.set(http::field::access_control_max_age, "600");
+    res.keep_alive(req->keep_alive());
+    res.prepare_payload();
+    LogRequest(remote_, *req, "preflight", 204, 0, 0.0);
+    return Send(std::move(res));
+  }
   auto route = std::make_shared<std::string>();
   auto self = shared_from_this();
   auto respond = [self, req, route](Response res) {
@@ -141,6 +154,10 @@ void HttpSession::Answer() {
         const std::size_t length = res.body().size();
         res.body().clear();
         res.content_length(length);  // HEAD: the header GET would send, no body
+      }
+      if (!self->server_.options.cors_origin.empty()) {
+        res.set(http::field::access_control_allow_origin, self->server_.options.cors_origin);
+        res.set(http::field::vary, "Origin");
       }
       self->Send(std::move(res));
     });

@@ -29,9 +29,11 @@ int main(int argc, char** argv) {
   app.add_option("--port", o.port, "port (0: any free port, printed at start)")->capture_default_str();
   app.add_option("--data-dir", o.data_dir, "folder for session checkpoints and uploaded meshes");
   app.add_option("--assets", o.assets, "folder skin meshes are read from (by relative name)");
-  app.add_option("--viewer", o.viewer_dir, "folder of the browser viewer, served at /")->capture_default_str();
+  app.add_option("--viewer", o.viewer_dir, "folder of the browser viewer, served at / (default: the source tree's, "
+                 "else the installed one)")->capture_default_str();
   app.add_option("--token", o.token, "token mutating requests must carry (also BLEEDSIM_TOKEN)")
       ->envname("BLEEDSIM_TOKEN");
+  app.add_option("--cors", o.cors_origin, "an origin allowed cross-origin requests (off unless given)");
   app.add_option("--body-limit", o.body_limit, "largest JSON request body, bytes")->capture_default_str();
   app.add_option("--mesh-limit", o.mesh_limit, "largest uploaded mesh, bytes")->capture_default_str();
   app.add_option("--header-limit", o.header_limit, "largest request header, bytes")->capture_default_str();
@@ -69,7 +71,16 @@ int main(int argc, char** argv) {
       if (!mkdtemp(pattern.data())) throw std::runtime_error("cannot make a folder for uploaded meshes");
       o.uploads_dir = temporary_uploads = pattern;
     }
-    if (!o.viewer_dir.empty() && !std::filesystem::is_directory(o.viewer_dir)) o.viewer_dir.clear();
+    if (!std::filesystem::is_directory(o.viewer_dir) && o.viewer_dir == BLEEDSIM_VIEWER_DIR) {
+      // An installed server: the viewer is installed beside it, in ../share/bleedsim/web_viewer.
+      std::error_code ec;
+      const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+      o.viewer_dir = ec ? "" : (exe.parent_path().parent_path() / "share/bleedsim/web_viewer").string();
+    }
+    if (!o.viewer_dir.empty() && !std::filesystem::is_directory(o.viewer_dir)) {
+      std::cerr << "bleedsim-server: no viewer at '" << o.viewer_dir << "'; serving the API only\n";
+      o.viewer_dir.clear();
+    }
 
     boost::asio::io_context ioc{o.io_threads};
     Server server(ioc, o);

@@ -27,6 +27,7 @@ struct ServerOptions {
   std::string uploads_dir;                      ///< uploaded meshes (data-dir/uploads or a temporary folder)
   std::string viewer_dir;                       ///< static files served at /
   std::string token;
+  std::string cors_origin;                      ///< "" : no CORS headers (the default)
   std::size_t body_limit = 1 << 20;             ///< bytes of a JSON request body
   std::size_t mesh_limit = 64 << 20;            ///< bytes of an uploaded mesh
   std::size_t header_limit = 8 << 10;           ///< bytes of a request's header

@@ -54,6 +54,7 @@ test('health, readiness, metrics, schema, blades, default scene, openapi', async
   assert.match(metrics.body, /bleedsim_http_requests_total\{route="\/api\/v1\/schema",method="GET",code="200"\} 1/);
   const head = await fetch(new URL('/healthz', server.url), { method: 'HEAD' });
   assert.equal(head.status, 200);
+  assert.equal(head.headers.get('access-control-allow-origin'), null, 'CORS is off by default');
 });
 
 test('the routes the server serves are the routes docs/openapi.yaml describes', async () => {
@@ -254,7 +255,8 @@ test('the server and its sessions survived all of the above', async () => {
 });
 
 test('connections over the limit get a 503; idle connections are closed', async () => {
-  const small = await startServer(['--max-connections', '2', '--idle-timeout', '1', '--header-timeout', '5']);
+  const small = await startServer(['--max-connections', '2', '--idle-timeout', '1', '--header-timeout', '5',
+    '--cors', 'http://viewer.example']);
   try {
     const port = new URL(small.url).port;
     const open = () => new Promise((resolve) => { const s = net.connect(port, '127.0.0.1', () => resolve(s)); });
@@ -271,6 +273,12 @@ test('connections over the limit get a 503; idle connections are closed', async 
     a.destroy();
     b.destroy();
     // A kept-alive connection that goes quiet is closed after the idle timeout.
+    // CORS for the one origin given.
+    const pre = await fetch(new URL('/api/v1/sessions', small.url), { method: 'OPTIONS' });
+    assert.equal(pre.status, 204);
+    assert.equal(pre.headers.get('access-control-allow-origin'), 'http://viewer.example');
+    assert.equal((await fetch(new URL('/healthz', small.url))).headers.get('access-control-allow-origin'),
+      'http://viewer.example');
     const c = await open();
     c.write('GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n');
     const t0 = Date.now();
