@@ -9,9 +9,9 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${BLEEDSIM_OPENA
 file(READ "${BLEEDSIM_OPENAPI}" BLEEDSIM_OPENAPI_TEXT)
 configure_file(openapi_text.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/openapi_text.cpp" @ONLY)
 
-add_library(bleedsim_server_core STATIC session.cpp wire.cpp metrics.cpp)
+add_library(bleedsim_server_core STATIC session.cpp metrics.cpp)
 target_include_directories(bleedsim_server_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
-target_link_libraries(bleedsim_server_core PUBLIC bleedsim::engine bleedsim_proto meshoptimizer::meshoptimizer
+target_link_libraries(bleedsim_server_core PUBLIC bleedsim_wire
   Boost::headers PRIVATE bleedsim_warnings)
 
 add_executable(bleedsim-server main.cpp server.cpp listener.cpp http_session.cpp websocket_session.cpp routes.cpp

@@ -81,8 +81,9 @@ void HttpSession::OnReadHeader(beast::error_code ec, std::size_t) {
   started_ = std::chrono::steady_clock::now();
   if (beast::websocket::is_upgrade(req)) {
     std::optional<Response> refusal;
-    MeshEncoding encoding = MeshEncoding::kMeshopt;
-    auto session = server_.routes.StreamTarget(req, refusal, encoding);
+    StreamFormat format;
+    bool lossless = false;
+    auto session = server_.routes.StreamTarget(req, refusal, format, lossless);
     if (!session) {
       refusal->keep_alive(false);
       return Send(std::move(*refusal));
@@ -90,7 +91,8 @@ void HttpSession::OnReadHeader(beast::error_code ec, std::size_t) {
     LogRequest(remote_, req, "/api/v1/sessions/{id}/stream", 101, 0, 0.0);
     server_.metrics.CountRequest("/api/v1/sessions/{id}/stream", "GET", 101);
     const bool authorized = server_.routes.Authorized(req);
-    auto ws = std::make_shared<WebsocketSession>(stream_.release_socket(), server_, session, encoding, authorized);
+    auto ws = std::make_shared<WebsocketSession>(stream_.release_socket(), server_, session, format, lossless,
+                                                 authorized);
     return ws->Run(parser_->release(), std::move(buffer_));
   }
   const std::string target(req.target());

@@ -303,7 +303,7 @@ void Routes::SendMesh(const Request& req, const SurfaceMesh& mesh, const Respond
 }
 
 std::shared_ptr<Session> Routes::StreamTarget(const Request& req, std::optional<Response>& error,
-                                              MeshEncoding& encoding) const {
+                                              StreamFormat& format, bool& lossless) const {
   const std::string target(req.target());
   const std::string path = target.substr(0, target.find('?'));
   std::vector<std::string> args;
@@ -311,12 +311,21 @@ std::shared_ptr<Session> Routes::StreamTarget(const Request& req, std::optional<
     error = ProblemResponse(req, 404, "no WebSocket at " + path);
     return nullptr;
   }
-  encoding = MeshEncoding::kMeshopt;
+  format = StreamFormat{};
   const std::string e = Query(target, "encoding");
-  if (!e.empty() && !ParseMeshEncoding(e, encoding)) {
+  if (!e.empty() && !ParseMeshEncoding(e, format.encoding)) {
     error = ProblemResponse(req, 400, "encoding is raw or meshopt, not '" + e + "'");
     return nullptr;
   }
+  auto flag = [&](const char* key, bool& out) {
+    const std::string v = Query(target, key);
+    if (v.empty() || v == "0" || v == "false") return true;
+    if (v == "1" || v == "true") return out = true;
+    error = ProblemResponse(req, 400, std::string(key) + " is 1 or 0, not '" + v + "'");
+    return false;
+  };
+  lossless = false;
+  if (!flag("particles", format.particles) || !flag("lossless", lossless)) return nullptr;
   auto s = registry_.Find(args[0]);
   if (!s) error = ProblemResponse(req, 404, "no session '" + args[0] + "'");
   return s;

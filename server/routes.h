@@ -61,8 +61,8 @@ class Routes {
   void Handle(const Request& req, std::string& route, Respond respond) const;
   /// @brief The session a WebSocket upgrade to /api/v1/sessions/{id}/stream is for; nullptr when
   /// the target is not a stream. Sets `error` to a response when the upgrade must be refused.
-  std::shared_ptr<Session> StreamTarget(const Request& req, std::optional<Response>& error,
-                                        MeshEncoding& encoding) const;
+  std::shared_ptr<Session> StreamTarget(const Request& req, std::optional<Response>& error, StreamFormat& format,
+                                        bool& lossless) const;
   /// @brief Whether the request carries the token (always true without one).
   bool Authorized(const Request& req) const;
   const ServerOptions& Options() const { return options_; }

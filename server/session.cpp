@@ -250,7 +250,7 @@ void Session::Post(std::function<void(Simulation&)> command) {
 }
 
 bool Session::HasWork() const {
-  return !deleted_ && (!commands_.empty() || run_state_ == RunState::kRunning);
+  return !deleted_ && (!commands_.empty() || (run_state_ == RunState::kRunning && !waiting_));
 }
 
 void Session::Broadcast(const std::string& message) {
@@ -278,15 +278,16 @@ void Session::Publish(const FrameStats* stats) {
   const SurfaceMesh& surface = sim_->Surface();
   const bool fresh = !live.empty() && last_stats_;
   if (!fresh) return;
-  // One encoding per kind a viewer wants, shared by all of them.
+  // One encoding per format a viewer wants, shared by all of them.
   auto mesh = std::make_shared<const SurfaceMesh>(surface);
-  std::map<MeshEncoding, std::shared_ptr<const std::string>> encoded;
+  std::map<StreamFormat, std::shared_ptr<const std::string>> encoded;
   for (const auto& v : live) {
-    auto& e = encoded[v->Encoding()];
+    const StreamFormat f = v->Format();
+    auto& e = encoded[f];
     if (!e) {
       e = std::make_shared<const std::string>(
-          EncodeFrameMessage(static_cast<std::uint64_t>(sim_->Frame()), *last_stats_, *mesh, v->Encoding(),
-                             MeshPrecision(*sim_)));
+          EncodeFrameMessage(static_cast<std::uint64_t>(sim_->Frame()), *last_stats_, *mesh, f.encoding,
+                             MeshPrecision(*sim_), f.particles ? &sim_->Particles() : nullptr));
     }
   }
   {
@@ -295,7 +296,7 @@ void Session::Publish(const FrameStats* stats) {
     mesh_frame_ = sim_->Frame();
     last_frame_ = encoded;
   }
-  for (const auto& v : live) v->SendFrame(encoded[v->Encoding()]);
+  for (const auto& v : live) v->SendFrame(encoded[v->Format()]);
 }
 
 bool Session::Work(Registry& registry) {
@@ -312,10 +313,18 @@ bool Session::Work(Registry& registry) {
     running = run_state_ == RunState::kRunning;
   }
   if (running) {
-    bool watched;
+    bool watched = false;
     {
       std::lock_guard lock(mu_);
-      watched = std::any_of(viewers_.begin(), viewers_.end(), [](const auto& w) { return !w.expired(); });
+      waiting_ = false;
+      for (const auto& w : viewers_) {
+        const auto v = w.lock();
+        if (!v) continue;
+        watched = true;
+        // A lossless viewer with a full window holds the session until it catches up (Resume).
+        if (v->Lossless() && v->Backlog() >= Viewer::kLosslessWindow) waiting_ = true;
+      }
+      if (waiting_) return false;
     }
     sim_->SetSurfaceWanted(watched);
     std::string stop_reason;
@@ -569,6 +578,7 @@ void Registry::Run(const std::shared_ptr<Session>& s, const json& body, ReplyFn 
       const bool reached = sim.Time() >= s->target_.until - 1e-12;
       s->run_state_ = reached ? Session::RunState::kPaused : Session::RunState::kRunning;
       s->problem_ = nullptr;
+      s->waiting_ = false;  // Work() looks at the lossless viewers again
     }
     const json state = s->State();
     s->Broadcast(EncodeStateMessage(state));
@@ -602,8 +612,12 @@ void Registry::AddWound(const std::shared_ptr<Session>& s, const json& wound, Re
       r = Reply{201, info.ToJson(), "/api/v1/sessions/" + s->Id()};
       s->Broadcast(EncodeStateMessage(s->State()));
     } catch (const SceneError& e) {
-      const std::string p = WoundPointerToBody(e.Pointer());
-      r = ProblemReply(422, e.what(), p.empty() ? "/" : p);
+      // The body is one wound: name its fields from there ("/stroke/1", not "/wounds/3/stroke/1").
+      std::string p = WoundPointerToBody(e.Pointer());
+      if (p.empty()) p = "/";
+      const std::string what = e.what();
+      const std::string prefix = (e.Pointer().empty() ? std::string("/") : e.Pointer()) + ": ";
+      r = ProblemReply(422, p + ": " + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what), p);
     } catch (const InputError& e) {
       r = ProblemReply(422, e.what(), "/");
     }
@@ -675,7 +689,7 @@ void Registry::Watch(const std::shared_ptr<Session>& s, const std::shared_ptr<Vi
     {
       std::lock_guard lock(s->mu_);
       if (s->mesh_frame_ == sim.Frame()) {
-        const auto it = s->last_frame_.find(v->Encoding());
+        const auto it = s->last_frame_.find(v->Format());
         if (it != s->last_frame_.end()) frame = it->second;
         mesh = s->mesh_;
       }
@@ -688,15 +702,26 @@ void Registry::Watch(const std::shared_ptr<Session>& s, const std::shared_ptr<Vi
       st.sim_time = sim.Time();
       st.particles = sim.Particles().Size();
       st.triangles = mesh->triangles.size();
-      frame = std::make_shared<const std::string>(
-          EncodeFrameMessage(static_cast<std::uint64_t>(sim.Frame()), st, *mesh, v->Encoding(), MeshPrecision(sim)));
+      const StreamFormat f = v->Format();
+      frame = std::make_shared<const std::string>(EncodeFrameMessage(static_cast<std::uint64_t>(sim.Frame()), st, *mesh,
+                                                                     f.encoding, MeshPrecision(sim),
+                                                                     f.particles ? &sim.Particles() : nullptr));
       std::lock_guard lock(s->mu_);
       s->mesh_ = mesh;
       s->mesh_frame_ = sim.Frame();
-      s->last_frame_[v->Encoding()] = frame;
+      s->last_frame_[f] = frame;
     }
     v->SendFrame(frame);
   });
+  Wake(s);
+}
+
+void Registry::Resume(const std::shared_ptr<Session>& s) {
+  {
+    std::lock_guard lock(s->mu_);
+    if (!s->waiting_) return;
+    s->waiting_ = false;
+  }
   Wake(s);
 }
 

@@ -38,9 +38,16 @@ Reply ProblemReply(int status, const std::string& detail, const std::string& poi
 /// @brief Someone watching a session (a WebSocket connection).
 class Viewer {
  public:
+  /// @brief Frames a lossless viewer may have unsent before its session waits for it.
+  static constexpr std::size_t kLosslessWindow = 4;
   virtual ~Viewer() = default;
-  virtual MeshEncoding Encoding() const = 0;
-  /// @brief A frame: replaces one not yet sent (the newest wins).
+  virtual StreamFormat Format() const = 0;
+  /// @brief Whether the viewer gets every frame: its session waits while kLosslessWindow frames
+  /// are unsent to it (bleedsim submit). Otherwise the newest frame wins.
+  virtual bool Lossless() const = 0;
+  /// @brief Frames given to the viewer and not yet written (thread-safe).
+  virtual std::size_t Backlog() const = 0;
+  /// @brief A frame: replaces one not yet sent (the newest wins), or queues for a lossless viewer.
   virtual void SendFrame(std::shared_ptr<const std::string> message) = 0;
   /// @brief A control message (state, problem): always delivered, in order.
   virtual void SendControl(std::shared_ptr<const std::string> message) = 0;
@@ -113,9 +120,10 @@ class Session : public std::enable_shared_from_this<Session> {
   std::optional<FrameStats> last_stats_;
   std::shared_ptr<const SurfaceMesh> mesh_;  // blood surface of mesh_frame_
   long mesh_frame_ = -1;
-  std::map<MeshEncoding, std::shared_ptr<const std::string>> last_frame_;  // encoded, of mesh_frame_
+  std::map<StreamFormat, std::shared_ptr<const std::string>> last_frame_;  // encoded, of mesh_frame_
   std::vector<std::weak_ptr<Viewer>> viewers_;
   bool queued_ = false;              // in the registry's ready queue or being worked on
+  bool waiting_ = false;             // running, but a lossless viewer has a full window
   bool deleted_ = false;
   double last_checkpoint_ = -1.0;    // sim time
 };
@@ -154,6 +162,8 @@ class Registry {
   void Mesh(const std::shared_ptr<Session>& s, std::function<void(std::shared_ptr<const SurfaceMesh>)> done);
   /// @brief A viewer joined: it gets the state and the newest frame (built when there is none).
   void Watch(const std::shared_ptr<Session>& s, const std::shared_ptr<Viewer>& viewer);
+  /// @brief A lossless viewer caught up: a session waiting for it steps on.
+  void Resume(const std::shared_ptr<Session>& s);
 
   const SessionLimits& Limits() const { return limits_; }
   const MeshFolders& Folders() const { return folders_; }

@@ -14,8 +14,9 @@ namespace beast = boost::beast;
 namespace websocket = beast::websocket;
 
 WebsocketSession::WebsocketSession(boost::asio::ip::tcp::socket&& socket, Server& server,
-                                   std::shared_ptr<Session> session, MeshEncoding encoding, bool authorized)
-    : ws_(std::move(socket)), server_(server), session_(std::move(session)), encoding_(encoding),
+                                   std::shared_ptr<Session> session, StreamFormat format, bool lossless,
+                                   bool authorized)
+    : ws_(std::move(socket)), server_(server), session_(std::move(session)), format_(format), lossless_(lossless),
       authorized_(authorized) {
   ++server_.metrics.viewers;
 }
@@ -23,6 +24,7 @@ WebsocketSession::WebsocketSession(boost::asio::ip::tcp::socket&& socket, Server
 WebsocketSession::~WebsocketSession() {
   --server_.metrics.viewers;
   session_->RemoveViewer(this);
+  if (lossless_) server_.registry.Resume(session_);  // the session may be waiting for this viewer
 }
 
 void WebsocketSession::Run(Request req, beast::flat_buffer buffer) {
@@ -108,9 +110,14 @@ void WebsocketSession::Command(const std::string& bytes) {
 }
 
 void WebsocketSession::SendFrame(std::shared_ptr<const std::string> message) {
+  ++backlog_;
   boost::asio::post(ws_.get_executor(), [self = shared_from_this(), m = std::move(message)]() mutable {
-    if (self->frame_) ++self->server_.metrics.frames_dropped;  // never sent: the newest wins
-    self->frame_ = std::move(m);
+    if (!self->lossless_ && !self->frames_.empty()) {
+      ++self->server_.metrics.frames_dropped;  // never sent: the newest wins
+      self->frames_.clear();
+      --self->backlog_;
+    }
+    self->frames_.push_back(std::move(m));
     self->DoWrite();
   });
 }
@@ -143,9 +150,9 @@ void WebsocketSession::DoWrite() {
     in_flight_ = std::move(control_.front());
     control_.pop_front();
     in_flight_is_frame_ = false;
-  } else if (frame_) {
-    in_flight_ = std::move(frame_);
-    frame_.reset();
+  } else if (!frames_.empty()) {
+    in_flight_ = std::move(frames_.front());
+    frames_.pop_front();
     in_flight_is_frame_ = true;
   } else {
     if (finish_) DoClose(websocket::close_code::normal);
@@ -162,7 +169,10 @@ void WebsocketSession::OnWrite(beast::error_code ec, std::size_t bytes) {
     return;
   }
   server_.metrics.bytes_sent += bytes;
-  if (in_flight_is_frame_) ++server_.metrics.frames_sent;
+  if (in_flight_is_frame_) {
+    ++server_.metrics.frames_sent;
+    if (--backlog_ < Viewer::kLosslessWindow && lossless_) server_.registry.Resume(session_);
+  }
   in_flight_.reset();
   if (close_after_write_) {
     return ws_.async_close(*close_after_write_, [self = shared_from_this()](beast::error_code) {});

@@ -9,6 +9,7 @@
 #include <boost/beast/core.hpp>
 #include <boost/beast/websocket.hpp>
 
+#include <atomic>
 #include <deque>
 #include <memory>
 #include <optional>
@@ -23,12 +24,14 @@ class WebsocketSession : public Viewer, public std::enable_shared_from_this<Webs
   static constexpr std::size_t kMaxControlQueue = 256;
 
   WebsocketSession(boost::asio::ip::tcp::socket&& socket, Server& server, std::shared_ptr<Session> session,
-                   MeshEncoding encoding, bool authorized);
+                   StreamFormat format, bool lossless, bool authorized);
   ~WebsocketSession() override;
   /// @brief Accepts the upgrade `req` (read with the bytes in `buffer` after it).
   void Run(Request req, boost::beast::flat_buffer buffer);
 
-  MeshEncoding Encoding() const override { return encoding_; }
+  StreamFormat Format() const override { return format_; }
+  bool Lossless() const override { return lossless_; }
+  std::size_t Backlog() const override { return backlog_.load(); }
   void SendFrame(std::shared_ptr<const std::string> message) override;
   void SendControl(std::shared_ptr<const std::string> message) override;
   void Finish() override;
@@ -48,12 +51,14 @@ class WebsocketSession : public Viewer, public std::enable_shared_from_this<Webs
   boost::beast::flat_buffer buffer_;
   Server& server_;
   std::shared_ptr<Session> session_;
-  const MeshEncoding encoding_;
+  const StreamFormat format_;
+  const bool lossless_;
   const bool authorized_;
+  std::atomic<std::size_t> backlog_{0};  // frames given and not yet written
 
   // On the strand only.
   std::deque<std::shared_ptr<const std::string>> control_;
-  std::shared_ptr<const std::string> frame_;      // newest frame not yet sent
+  std::deque<std::shared_ptr<const std::string>> frames_;  // unsent: at most one unless lossless
   std::shared_ptr<const std::string> in_flight_;  // the message being written
   bool in_flight_is_frame_ = false;
   bool accepted_ = false, closing_ = false, finish_ = false;

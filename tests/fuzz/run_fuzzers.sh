@@ -12,7 +12,7 @@ out="${build}/fuzz"
 mkdir -p "${out}"
 cxx="$(command -v clang++-14 || command -v clang++)"
 flags=(-std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
-  -I"${src}/engine/include" -I"${src}/engine/src" -I"${src}/server" -I"${build}/proto" -isystem /usr/include/eigen3)
+  -I"${src}/engine/include" -I"${src}/engine/src" -I"${src}/proto" -I"${build}/proto" -isystem /usr/include/eigen3)
 engine="${build}/engine/libbleedsim_engine.a"
 libs=(-ltbb -lassimp -lopenvdb -lprotobuf -lmeshoptimizer -lpthread)
 
@@ -26,7 +26,7 @@ compile() {  # compile NAME SOURCES...
 }
 compile fuzz_scene "${src}/tests/fuzz/fuzz_scene.cpp" "${src}/engine/src/scene/scene_loader.cpp" \
   "${src}/engine/src/scene/param_table.cpp"
-compile fuzz_client_message "${src}/tests/fuzz/fuzz_client_message.cpp" "${src}/server/wire.cpp" \
+compile fuzz_client_message "${src}/tests/fuzz/fuzz_client_message.cpp" "${src}/proto/wire.cpp" \
   "${build}/proto/bleedsim.pb.cc"
 
 # Seeds: the project's scenes, and a few control messages.

@@ -116,6 +116,102 @@ void FillStats(const FrameStats& s, wire::Stats& out) {
     st->set_name(name);
     st->set_seconds(seconds);
   }
+  out.set_kinetic_energy(s.kinetic_energy);
+  out.set_energy(s.energy);
+  out.set_max_speed(s.max_speed);
+  out.set_viscosity_iterations(static_cast<std::uint32_t>(std::max(0, s.viscosity_iterations)));
+  out.set_pressure_iterations(static_cast<std::uint32_t>(std::max(0, s.pressure_iterations)));
+}
+
+nlohmann::json StatsJson(const wire::Stats& s) {
+  nlohmann::json stages = nlohmann::json::object();
+  for (const auto& st : s.stages()) stages[st.name()] = st.seconds();
+  return {{"frame", s.frame()}, {"sim_time", s.sim_time()}, {"wall_time", s.wall_time()}, {"steps", s.steps()},
+          {"dt_min", s.dt_min()}, {"dt_mean", s.dt_mean()}, {"particles", s.particles()},
+          {"emitted", s.emitted()}, {"removed", s.removed()}, {"bled_volume", s.bled_volume()},
+          {"inside_skin", s.inside_skin()}, {"density_error_mean", s.density_error_mean()},
+          {"density_error_max", s.density_error_max()}, {"triangles", s.triangles()},
+          {"kinetic_energy", s.kinetic_energy()}, {"energy", s.energy()}, {"max_speed", s.max_speed()},
+          {"viscosity_iterations", s.viscosity_iterations()}, {"pressure_iterations", s.pressure_iterations()},
+          {"stages", stages}};
+}
+
+void FillParticles(const ParticleStore& ps, wire::Particles& out) {
+  const std::size_t n = ps.Size();
+  std::vector<float> x(3 * n), v(3 * n), timer(ps.timer), mu(ps.mu);
+  std::vector<std::uint8_t> layer(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      x[3 * i + c] = static_cast<float>(ps.x[i][c]);
+      v[3 * i + c] = static_cast<float>(ps.v[i][c]);
+    }
+    layer[i] = static_cast<std::uint8_t>(ps.layer[i]);
+  }
+  out.set_count(static_cast<std::uint32_t>(n));
+  out.set_positions(Bytes(x.data(), 4 * x.size()));
+  out.set_velocities(Bytes(v.data(), 4 * v.size()));
+  out.set_timer(Bytes(timer.data(), 4 * timer.size()));
+  out.set_layer(Bytes(layer.data(), layer.size()));
+  out.set_mu(Bytes(mu.data(), 4 * mu.size()));
+}
+
+template <class T>
+std::vector<T> Column(const std::string& bytes, std::size_t count, const char* what) {
+  if (bytes.size() != count * sizeof(T)) {
+    throw InputError(std::string("the frame's ") + what + " has " + std::to_string(bytes.size()) + " bytes, not " +
+                     std::to_string(count * sizeof(T)));
+  }
+  std::vector<T> out(count);
+  if (count) std::memcpy(out.data(), bytes.data(), bytes.size());
+  return out;
+}
+
+SurfaceMesh DecodeMesh(const wire::Mesh& m) {
+  SurfaceMesh out;
+  const std::size_t n = m.vertex_count(), ni = m.index_count();
+  if (ni % 3 != 0) throw InputError("a mesh's index count is not a multiple of 3");
+  if (n > (1u << 28) || ni > (1u << 30)) throw InputError("a mesh too large to decode");
+  std::vector<std::uint32_t> indices;
+  if (m.encoding() == wire::Mesh::RAW) {
+    const auto x = Column<float>(m.positions(), 3 * n, "positions");
+    const auto nr = Column<float>(m.normals(), 3 * n, "normals");
+    out.hardening = Column<float>(m.hardening(), n, "hardening");
+    indices = Column<std::uint32_t>(m.indices(), ni, "indices");
+    for (std::size_t i = 0; i < n; ++i) {
+      out.vertices.emplace_back(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+      out.normals.emplace_back(nr[3 * i], nr[3 * i + 1], nr[3 * i + 2]);
+    }
+  } else {
+    if (m.vertex_size() != 8 || m.normal_size() != 4 || m.position_min_size() != 3) {
+      throw InputError("a MESHOPT mesh with an unknown vertex layout");
+    }
+    std::vector<std::uint16_t> q(4 * n);
+    std::vector<std::int8_t> oct(4 * n);
+    indices.resize(ni);
+    const auto& vs = m.vertex_stream();
+    const auto& ns = m.normal_stream();
+    const auto& is = m.index_stream();
+    if (n && (meshopt_decodeVertexBuffer(q.data(), n, 8, reinterpret_cast<const unsigned char*>(vs.data()), vs.size()) != 0 ||
+              meshopt_decodeVertexBuffer(oct.data(), n, 4, reinterpret_cast<const unsigned char*>(ns.data()), ns.size()) != 0)) {
+      throw InputError("a MESHOPT vertex stream does not decode");
+    }
+    if (n) meshopt_decodeFilterOct(oct.data(), n, 4);
+    if (ni && meshopt_decodeIndexBuffer(indices.data(), ni, 4, reinterpret_cast<const unsigned char*>(is.data()), is.size()) != 0) {
+      throw InputError("a MESHOPT index stream does not decode");
+    }
+    const float s = m.position_scale() / 65535.0f;
+    for (std::size_t i = 0; i < n; ++i) {
+      out.vertices.emplace_back(m.position_min(0) + q[4 * i] * s, m.position_min(1) + q[4 * i + 1] * s,
+                                m.position_min(2) + q[4 * i + 2] * s);
+      out.normals.emplace_back(Eigen::Vector3f(oct[4 * i], oct[4 * i + 1], oct[4 * i + 2]).normalized());
+      out.hardening.push_back(q[4 * i + 3] / 65535.0f);
+    }
+  }
+  for (std::size_t t = 0; t < ni; t += 3) {
+    if (indices[t] >= n || indices[t + 1] >= n || indices[t + 2] >= n) throw InputError("a mesh index out of range");
+    out.triangles.push_back({indices[t], indices[t + 1], indices[t + 2]});
+  }
+  return out;
 }
 
 void FillMesh(const SurfaceMesh& mesh, MeshEncoding encoding, float precision, wire::Mesh& out) {
@@ -152,7 +248,7 @@ std::string EncodeMeshMessage(const SurfaceMesh& mesh, MeshEncoding encoding, fl
 }
 
 std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const SurfaceMesh& mesh,
-                               MeshEncoding encoding, float precision) {
+                               MeshEncoding encoding, float precision, const ParticleStore* particles) {
   wire::ServerMessage msg;
   wire::Frame* f = msg.mutable_frame();
   f->set_seq(seq);
@@ -160,6 +256,80 @@ std::string EncodeFrameMessage(std::uint64_t seq, const FrameStats& stats, const
   FillMesh(mesh, encoding, precision, *f->mutable_blood());
   f->set_finished_unix(std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
   FillStats(stats, *f->mutable_stats());
+  if (particles) FillParticles(*particles, *f->mutable_particles());
+  return msg.SerializeAsString();
+}
+
+SurfaceMesh DecodeMeshMessage(const std::string& bytes) {
+  wire::Mesh m;
+  if (!m.ParseFromString(bytes)) throw InputError("the body is not a bleedsim.wire.Mesh");
+  return DecodeMesh(m);
+}
+
+ServerEvent DecodeServerMessage(const std::string& bytes) {
+  wire::ServerMessage msg;
+  if (!msg.ParseFromString(bytes)) throw InputError("the message is not a bleedsim.wire.ServerMessage");
+  ServerEvent e;
+  e.bytes = bytes.size();
+  switch (msg.kind_case()) {
+    case wire::ServerMessage::kFrame: {
+      const auto& f = msg.frame();
+      e.kind = ServerEvent::Kind::kFrame;
+      e.seq = f.seq();
+      e.sim_time = f.sim_time();
+      e.finished_unix = f.finished_unix();
+      e.mesh = DecodeMesh(f.blood());
+      e.stats = StatsJson(f.stats());
+      if (f.has_particles()) {
+        const auto& p = f.particles();
+        const std::size_t n = p.count();
+        const auto x = Column<float>(p.positions(), 3 * n, "particle positions");
+        const auto v = Column<float>(p.velocities(), 3 * n, "particle velocities");
+        ParticleStore ps;
+        ps.Resize(n);
+        ps.timer = Column<float>(p.timer(), n, "particle timers");
+        ps.mu = Column<float>(p.mu(), n, "particle viscosities");
+        const auto layer = Column<std::uint8_t>(p.layer(), n, "particle layers");
+        for (std::size_t i = 0; i < n; ++i) {
+          ps.x[i] = Eigen::Vector3d(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+          ps.v[i] = Eigen::Vector3d(v[3 * i], v[3 * i + 1], v[3 * i + 2]);
+          ps.layer[i] = static_cast<Layer>(std::min<std::uint8_t>(layer[i], 2));
+        }
+        e.particles = std::move(ps);
+      }
+      break;
+    }
+    case wire::ServerMessage::kProblem:
+      e.kind = ServerEvent::Kind::kProblem;
+      e.status = msg.problem().status();
+      e.title = msg.problem().title();
+      e.detail = msg.problem().detail();
+      break;
+    case wire::ServerMessage::kSessionStateJson:
+      e.kind = ServerEvent::Kind::kState;
+      try {
+        e.state = nlohmann::json::parse(msg.session_state_json());
+      } catch (const nlohmann::json::exception& ex) {
+        throw InputError(std::string("a session state that is not JSON: ") + ex.what());
+      }
+      break;
+    default:
+      throw InputError("an empty ServerMessage");
+  }
+  return e;
+}
+
+std::string EncodeClientMessage(const ClientCommand& c) {
+  wire::ClientMessage msg;
+  switch (c.kind) {
+    case ClientCommand::Kind::kRun:
+      msg.mutable_run()->set_until(c.body.value("until", 0.0));
+      msg.mutable_run()->set_steps(c.body.value("steps", std::uint64_t{0}));
+      break;
+    case ClientCommand::Kind::kPause: msg.mutable_pause(); break;
+    case ClientCommand::Kind::kWound: msg.mutable_wound()->set_json(c.body.dump()); break;
+    case ClientCommand::Kind::kPatch: msg.mutable_patch()->set_merge_patch_json(c.body.dump()); break;
+  }
   return msg.SerializeAsString();
 }
 
