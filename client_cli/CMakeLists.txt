@@ -1,4 +1,7 @@
-# bleedsim: the command-line program (offline runs on the embedded engine).
-add_executable(bleedsim main.cpp run_command.cpp bench_command.cpp render_command.cpp validate_command.cpp progress.cpp)
-target_link_libraries(bleedsim PRIVATE bleedsim::engine CLI11::CLI11 bleedsim_warnings)
+# bleedsim: the command-line program: offline runs on the embedded engine, and the client of
+# bleedsim-server (submit, cut, sessions; Beast in server_client.cpp only).
+find_package(Boost 1.81 REQUIRED)
+add_executable(bleedsim main.cpp run_command.cpp bench_command.cpp render_command.cpp validate_command.cpp
+  progress.cpp remote_commands.cpp server_client.cpp)
+target_link_libraries(bleedsim PRIVATE bleedsim::engine bleedsim_wire Boost::headers CLI11::CLI11 bleedsim_warnings)
 install(TARGETS bleedsim RUNTIME DESTINATION bin)

@@ -51,6 +51,34 @@ struct RenderOptions {
 };
 int RenderCommand(const RenderOptions& options);
 
+struct SubmitOptions {
+  std::string scene_path;
+  std::string server;
+  std::string out_dir;
+  std::string token;
+  std::string format = "ply";
+  std::string encoding = "raw";  ///< on the wire: raw (the files get exact vertices) or meshopt
+  double duration = -1.0;        ///< < 0: the scene's
+  bool particles = false;
+  bool keep = false;             ///< keep the session on the server when done
+  bool json = false;
+};
+/// @brief Runs a scene on a server, writing what `run` writes from the streamed frames.
+/// @return 0 done; 1 the server unreachable or failed; 2 bad input (the server's detail printed).
+int SubmitCommand(const SubmitOptions& options);
+
+struct CutOptions {
+  std::string server, session, blade, bleeding, stroke, token;
+  bool json = false;
+};
+int CutCommand(const CutOptions& options);
+
+struct SessionsOptions {
+  std::string server, token, action = "list", id;
+  bool json = false;
+};
+int SessionsCommand(const SessionsOptions& options);
+
 struct ValidateOptions {
   std::string what;                   ///< "stability"
   bool quick = false;

@@ -8,6 +8,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 
@@ -111,8 +112,48 @@ int main(int argc, char** argv) {
   validate_cmd->add_flag("--quick", validate.quick, "short runs (0.1 s, 10 s of wall clock a case)");
   validate_cmd->add_option("--csv", validate.csv, "also write the table as CSV");
 
+  const char* env_token = std::getenv("BLEEDSIM_TOKEN");
+  const std::string default_token = env_token ? env_token : "";
+  cli::SubmitOptions submit;
+  submit.token = default_token;
+  auto* submit_cmd = app.add_subcommand("submit", "run a scene on a bleedsim-server and write its frames here");
+  submit_cmd->add_option("scene", submit.scene_path, "scene file")->required();
+  submit_cmd->add_option("--server", submit.server, "http://HOST:PORT")->required();
+  submit_cmd->add_option("--out", submit.out_dir, "output folder")->required();
+  submit_cmd->add_option("--duration", submit.duration, "simulated seconds (overrides time.duration)")
+      ->check(CLI::NonNegativeNumber);
+  submit_cmd->add_option("--format", submit.format, "frame_NNNN.ply|obj|glb|pov")
+      ->check(CLI::IsMember({"ply", "obj", "glb", "pov"}));
+  submit_cmd->add_option("--encoding", submit.encoding, "mesh encoding on the wire: raw (exact) or meshopt (small)")
+      ->check(CLI::IsMember({"raw", "meshopt"}));
+  submit_cmd->add_flag("--particles", submit.particles, "write particles_NNNN.ply per frame");
+  submit_cmd->add_flag("--keep", submit.keep, "keep the session on the server when done");
+  submit_cmd->add_option("--token", submit.token, "the server's token (default: BLEEDSIM_TOKEN)");
+  submit_cmd->add_flag("--json", submit.json, "print a JSON summary");
+  cli::CutOptions cut;
+  cut.token = default_token;
+  auto* cut_cmd = app.add_subcommand("cut", "add a wound to a live session and print the projected wound");
+  cut_cmd->add_option("--server", cut.server, "http://HOST:PORT")->required();
+  cut_cmd->add_option("--session", cut.session, "session id")->required();
+  cut_cmd->add_option("--stroke", cut.stroke, "points on the skin, metres: \"x,y,z;x,y,z;...\"")->required();
+  cut_cmd->add_option("--blade", cut.blade, "a blade of `bleedsim blades` (default knife)");
+  cut_cmd->add_option("--bleeding", cut.bleeding, "capillary, venous or arterial");
+  cut_cmd->add_option("--token", cut.token, "the server's token (default: BLEEDSIM_TOKEN)");
+  cut_cmd->add_flag("--json", cut.json, "print the wound as JSON");
+  cli::SessionsOptions sessions;
+  sessions.token = default_token;
+  auto* sessions_cmd = app.add_subcommand("sessions", "list, show or delete a server's sessions");
+  sessions_cmd->add_option("action", sessions.action, "list (default), show or delete")
+      ->check(CLI::IsMember({"list", "show", "delete"}));
+  sessions_cmd->add_option("id", sessions.id, "session id (show, delete)");
+  sessions_cmd->add_option("--server", sessions.server, "http://HOST:PORT")->required();
+  sessions_cmd->add_option("--token", sessions.token, "the server's token (default: BLEEDSIM_TOKEN)");
+  sessions_cmd->add_flag("--json", sessions.json, "print JSON");
   try {
     app.parse(argc, argv);
+    if (sessions_cmd->parsed() && sessions.action != "list" && sessions.id.empty()) {
+      throw CLI::ValidationError("id", "sessions " + sessions.action + " needs a session id");
+    }
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
@@ -146,6 +187,12 @@ int main(int argc, char** argv) {
     if (render_cmd->parsed()) return cli::RenderCommand(render);
     if (validate_cmd->parsed()) return cli::ValidateCommand(validate);
     if (bench_cmd->parsed()) return cli::BenchCommand(bench);
+    if (submit_cmd->parsed()) return cli::SubmitCommand(submit);
+    if (cut_cmd->parsed()) return cli::CutCommand(cut);
+    if (sessions_cmd->parsed()) return cli::SessionsCommand(sessions);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "bleedsim: " << e.what() << "\n";
+    return 2;
   } catch (const InputError& e) {
     std::cerr << "bleedsim: " << e.what() << "\n";
     return 2;

@@ -754,6 +754,25 @@ paths:
             type: string
             enum: [meshopt, raw]
             default: meshopt
+        - name: lossless
+          in: query
+          required: false
+          description: |
+            1: this viewer gets every frame; the session waits while 4 frames are unsent to
+            it (`bleedsim submit` uses it). 0 (default): the newest frame wins and a slow
+            viewer skips frames.
+          schema:
+            type: integer
+            enum: [0, 1]
+            default: 0
+        - name: particles
+          in: query
+          required: false
+          description: 1 adds the fluid particles (position, velocity, hardening timer, layer, viscosity) to every frame.
+          schema:
+            type: integer
+            enum: [0, 1]
+            default: 0
         - name: access_token
           in: query
           required: false

@@ -21,11 +21,11 @@ if(BLEEDSIM_BUILD_SERVER)
   set_tests_properties(api.server_http PROPERTIES LABELS api TIMEOUT 60)
   # Sessions, streams, limits and durability, with node's test runner and npm's ws client.
   find_program(NODE_PROGRAM node REQUIRED)
-  foreach(name http stream durability)
+  foreach(name http stream durability client)
     add_test(NAME api.${name} COMMAND ${NODE_PROGRAM} --test --test-reporter=spec
       ${CMAKE_CURRENT_SOURCE_DIR}/api/${name}_test.mjs)
     set_tests_properties(api.${name} PROPERTIES LABELS api TIMEOUT 600
-      ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>")
+      ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>;BLEEDSIM_CLI=$<TARGET_FILE:bleedsim>")
   endforeach()
   # A short libFuzzer run over the JSON and protobuf entry points (clang, ASan, UBSan).
   add_test(NAME api.fuzz COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${BLEEDSIM_SOURCE_DIR}

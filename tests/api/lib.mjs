@@ -34,7 +34,8 @@ export function tempDir(prefix = 'bleedsim-api-') {
 
 /** Starts the server; resolves when it listens. `args` are extra flags. */
 export async function startServer(args = [], env = {}) {
-  const proc = spawn(serverBin, ['--port', '0', ...args], { env: { ...process.env, ...env }, stdio: ['ignore', 'pipe', 'pipe'] });
+  const port = args.includes('--port') ? [] : ['--port', '0'];
+  const proc = spawn(serverBin, [...port, ...args], { env: { ...process.env, ...env }, stdio: ['ignore', 'pipe', 'pipe'] });
   const log = [];
   proc.stderr.setEncoding('utf8');
   proc.stderr.on('data', (d) => log.push(...d.split('\n').filter(Boolean)));
