@@ -155,6 +155,21 @@ paths:
         '503':
           $ref: '#/components/responses/TooManyConnections'
 
+  /api/v1/wire.proto:
+    get:
+      operationId: getWireProto
+      summary: The wire format, proto/bleedsim.proto
+      description: |
+        The protobuf schema of the stream's messages and of `application/x-protobuf` meshes, as
+        the server was built with it; the viewer decodes with it.
+      tags: [reference]
+      responses:
+        '200':
+          description: The .proto file.
+          content:
+            text/plain:
+              schema:
+                type: string
   /api/v1/schema:
     get:
       tags: [reference]

@@ -20,6 +20,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 extern const char* const kOpenApiYaml;  // docs/openapi.yaml, built in (openapi_text.cpp)
+extern const char* const kWireProto;    // proto/bleedsim.proto, built in
 
 namespace {
 
@@ -149,6 +150,7 @@ const std::vector<Route>& RouteTable() {
       {V::get, "/readyz", false},
       {V::get, "/metrics", false},
       {V::get, "/api/v1/openapi.yaml", false},
+      {V::get, "/api/v1/wire.proto", false},
       {V::get, "/api/v1/schema", false},
       {V::get, "/api/v1/blades", false},
       {V::get, "/api/v1/scenes/default", false},
@@ -226,6 +228,7 @@ void Routes::Dispatch(const Route& route, const std::vector<std::string>& args, 
   }
   if (p == "/metrics") return respond(Text(req, http::status::ok, "text/plain; version=0.0.4", metrics_.Text()));
   if (p == "/api/v1/openapi.yaml") return respond(Text(req, http::status::ok, "application/yaml", kOpenApiYaml));
+  if (p == "/api/v1/wire.proto") return respond(Text(req, http::status::ok, "text/plain; charset=utf-8", kWireProto));
   if (p == "/api/v1/schema") return respond(Json(req, ParamTableJson()));
   if (p == "/api/v1/blades") return respond(Json(req, BladesJson()));
   if (p == "/api/v1/scenes/default") return respond(Json(req, LoadScene(DefaultSceneJson()).resolved));
