@@ -7,6 +7,10 @@ find_package(Boost 1.81 REQUIRED)
 set(BLEEDSIM_OPENAPI "${BLEEDSIM_SOURCE_DIR}/docs/openapi.yaml")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${BLEEDSIM_OPENAPI}")
 file(READ "${BLEEDSIM_OPENAPI}" BLEEDSIM_OPENAPI_TEXT)
+# proto/bleedsim.proto too, served at /api/v1/wire.proto for the viewer's decoder.
+set(BLEEDSIM_PROTO "${BLEEDSIM_SOURCE_DIR}/proto/bleedsim.proto")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${BLEEDSIM_PROTO}")
+file(READ "${BLEEDSIM_PROTO}" BLEEDSIM_PROTO_TEXT)
 configure_file(openapi_text.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/openapi_text.cpp" @ONLY)
 
 add_library(bleedsim_server_core STATIC session.cpp metrics.cpp)
@@ -21,4 +25,4 @@ target_link_libraries(bleedsim-server PRIVATE bleedsim_server_core CLI11::CLI11 
 install(TARGETS bleedsim-server RUNTIME DESTINATION bin)
 # The viewer's files (with its npm packages when installed), served at / by an installed server.
 install(DIRECTORY "${BLEEDSIM_SOURCE_DIR}/web_viewer/" DESTINATION share/bleedsim/web_viewer
-  PATTERN "test" EXCLUDE)
+  PATTERN "test" EXCLUDE PATTERN "playwright-core" EXCLUDE PATTERN "ws" EXCLUDE)

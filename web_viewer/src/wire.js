@@ -97,5 +97,10 @@ export function createWire(protobuf, protoText, meshopt) {
     return ClientMessage.encode(ClientMessage.fromObject(payload)).finish();
   }
 
-  return { decodeServerMessage, decodeMesh, encodeClientMessage, MeshType };
+  /** Decodes a bare Mesh message (GET .../skin or .../mesh with Accept: application/x-protobuf). */
+  function decodeMeshMessage(bytes) {
+    return decodeMesh(MeshType.decode(bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes)));
+  }
+
+  return { decodeServerMessage, decodeMesh, decodeMeshMessage, encodeClientMessage, MeshType };
 }
