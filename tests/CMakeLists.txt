@@ -27,6 +27,13 @@ if(BLEEDSIM_BUILD_SERVER)
     set_tests_properties(api.${name} PROPERTIES LABELS api TIMEOUT 600
       ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>;BLEEDSIM_CLI=$<TARGET_FILE:bleedsim>")
   endforeach()
+  # The viewer in Debian's Chromium against the real server, and its wire decoder under node.
+  add_test(NAME browser.viewer COMMAND ${NODE_PROGRAM} --test --test-reporter=spec
+    ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.mjs)
+  set_tests_properties(browser.viewer PROPERTIES LABELS browser TIMEOUT 900
+    ENVIRONMENT "BLEEDSIM_SERVER=$<TARGET_FILE:bleedsim-server>")
+  add_test(NAME viewer.wire COMMAND ${NODE_PROGRAM} --test ${BLEEDSIM_SOURCE_DIR}/web_viewer/test/wire.test.mjs)
+  set_tests_properties(viewer.wire PROPERTIES LABELS unit TIMEOUT 120)
   # A short libFuzzer run over the JSON and protobuf entry points (clang, ASan, UBSan).
   add_test(NAME api.fuzz COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${BLEEDSIM_SOURCE_DIR}
     ${CMAKE_BINARY_DIR} 20)
