@@ -44,7 +44,7 @@ test('kill -9, restart: the sessions come back paused at their last checkpoint',
   await stopServer(server);
 });
 
-test('SIGTERM drains: checkpoints, closes streams, exits 0 within 10 s', async () => {
+test('SIGTERM drains: checkpoints, closes streams, exits 0 within 10 s', async (t) => {
   const data = tempDir();
   const server = await startServer(['--data-dir', data]);
   const id = (await api(server, 'POST', '/api/v1/sessions', { ...smallScene, time: { duration: 100 } })).body.id;
@@ -58,6 +58,7 @@ test('SIGTERM drains: checkpoints, closes streams, exits 0 within 10 s', async (
   const took = Date.now() - t0;
   assert.equal(code, 0);
   assert.ok(took < 10000, `drained in ${took} ms`);
+  t.diagnostic(`drained in ${took} ms`);
   assert.equal(await s.closed, 1001, 'the stream was told the server is going away');
   const again = await startServer(['--data-dir', data]);
   const st = (await api(again, 'GET', `/api/v1/sessions/${id}`)).body;

@@ -272,18 +272,29 @@ test('connections over the limit get a 503; idle connections are closed', async 
     assert.match(third, /too many connections/);
     a.destroy();
     b.destroy();
-    // A kept-alive connection that goes quiet is closed after the idle timeout.
+    // The server notices the two closes; then there is room again.
+    const healthy = () => new Promise((resolve) => {
+      const s = net.connect(port, '127.0.0.1', () => s.write('GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n'));
+      let text = '';
+      s.on('data', (d) => { text += d; });
+      s.on('close', () => resolve(/^HTTP\/1\.1 200/.test(text)));
+    });
+    await waitFor(healthy, 5000, 'room for a connection');
+    // A kept-alive connection that goes quiet is answered, then closed after the idle timeout (1 s).
+    const c = await open();
+    c.write('GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n');
+    const t0 = Date.now();
+    let answer = '';
+    await new Promise((resolve) => c.on('close', resolve).on('data', (d) => { answer += d; }));
+    const idle = Date.now() - t0;
+    assert.match(answer, /^HTTP\/1\.1 200/);
+    assert.ok(idle > 700 && idle < 4000, `closed after ${idle} ms, the idle timeout is 1 s`);
     // CORS for the one origin given.
     const pre = await fetch(new URL('/api/v1/sessions', small.url), { method: 'OPTIONS' });
     assert.equal(pre.status, 204);
     assert.equal(pre.headers.get('access-control-allow-origin'), 'http://viewer.example');
     assert.equal((await fetch(new URL('/healthz', small.url))).headers.get('access-control-allow-origin'),
       'http://viewer.example');
-    const c = await open();
-    c.write('GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n');
-    const t0 = Date.now();
-    await new Promise((resolve) => c.on('close', resolve).on('data', () => {}));
-    assert.ok(Date.now() - t0 < 4000, 'closed within the idle timeout');
   } finally {
     await stopServer(small);
   }

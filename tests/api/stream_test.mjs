@@ -96,7 +96,7 @@ test('control over the socket: wound, patch, pause, and problems for bad command
   assert.ok(s.problems.some((p) => p.status === 410));
 });
 
-test('a reader that stops reading skips frames and does not grow the server', async () => {
+test('a reader that stops reading skips frames and does not grow the server', async (t) => {
   const id = await session({ ...smallScene, time: { duration: 100 } });
   const stalled = openStream(server, id, { encoding: 'raw', paused: true, deflate: false });
   const live = openStream(server, id, { encoding: 'raw' });
@@ -111,6 +111,7 @@ test('a reader that stops reading skips frames and does not grow the server', as
   // Loopback buffers hold some frames; past them, nearly every frame is skipped.
   assert.ok(dropped > 200, `the stalled reader skipped frames (${dropped} of 400)`);
   assert.ok(after - before < 30 * 1024, `server memory grew by ${after - before} KiB`);
+  t.diagnostic(`stalled reader: ${dropped} frames skipped, server RSS ${before} -> ${after} KiB`);
   // The live reader kept getting fresh frames, in order.
   for (let k = 1; k < live.frames.length; ++k) assert.ok(live.frames[k].seq > live.frames[k - 1].seq);
   await api(server, 'DELETE', `/api/v1/sessions/${id}`);
