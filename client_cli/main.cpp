@@ -114,11 +114,16 @@ int main(int argc, char** argv) {
 
   const char* env_token = std::getenv("BLEEDSIM_TOKEN");
   const std::string default_token = env_token ? env_token : "";
+  // --server and --token, as every command that talks to a server takes them.
+  auto server_options = [&default_token](CLI::App* cmd, std::string& server, std::string& token) {
+    token = default_token;
+    cmd->add_option("--server", server, "http://HOST:PORT")->required();
+    cmd->add_option("--token", token, "the server's token (default: BLEEDSIM_TOKEN)");
+  };
   cli::SubmitOptions submit;
-  submit.token = default_token;
   auto* submit_cmd = app.add_subcommand("submit", "run a scene on a bleedsim-server and write its frames here");
   submit_cmd->add_option("scene", submit.scene_path, "scene file")->required();
-  submit_cmd->add_option("--server", submit.server, "http://HOST:PORT")->required();
+  server_options(submit_cmd, submit.server, submit.token);
   submit_cmd->add_option("--out", submit.out_dir, "output folder")->required();
   submit_cmd->add_option("--duration", submit.duration, "simulated seconds (overrides time.duration)")
       ->check(CLI::NonNegativeNumber);
@@ -128,26 +133,21 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"raw", "meshopt"}));
   submit_cmd->add_flag("--particles", submit.particles, "write particles_NNNN.ply per frame");
   submit_cmd->add_flag("--keep", submit.keep, "keep the session on the server when done");
-  submit_cmd->add_option("--token", submit.token, "the server's token (default: BLEEDSIM_TOKEN)");
   submit_cmd->add_flag("--json", submit.json, "print a JSON summary");
   cli::CutOptions cut;
-  cut.token = default_token;
   auto* cut_cmd = app.add_subcommand("cut", "add a wound to a live session and print the projected wound");
-  cut_cmd->add_option("--server", cut.server, "http://HOST:PORT")->required();
+  server_options(cut_cmd, cut.server, cut.token);
   cut_cmd->add_option("--session", cut.session, "session id")->required();
   cut_cmd->add_option("--stroke", cut.stroke, "points on the skin, metres: \"x,y,z;x,y,z;...\"")->required();
   cut_cmd->add_option("--blade", cut.blade, "a blade of `bleedsim blades` (default knife)");
   cut_cmd->add_option("--bleeding", cut.bleeding, "capillary, venous or arterial");
-  cut_cmd->add_option("--token", cut.token, "the server's token (default: BLEEDSIM_TOKEN)");
   cut_cmd->add_flag("--json", cut.json, "print the wound as JSON");
   cli::SessionsOptions sessions;
-  sessions.token = default_token;
   auto* sessions_cmd = app.add_subcommand("sessions", "list, show or delete a server's sessions");
   sessions_cmd->add_option("action", sessions.action, "list (default), show or delete")
       ->check(CLI::IsMember({"list", "show", "delete"}));
   sessions_cmd->add_option("id", sessions.id, "session id (show, delete)");
-  sessions_cmd->add_option("--server", sessions.server, "http://HOST:PORT")->required();
-  sessions_cmd->add_option("--token", sessions.token, "the server's token (default: BLEEDSIM_TOKEN)");
+  server_options(sessions_cmd, sessions.server, sessions.token);
   sessions_cmd->add_flag("--json", sessions.json, "print JSON");
   try {
     app.parse(argc, argv);

@@ -41,7 +41,8 @@ int Report(const ServerProblem& p, bool as_json) {
 }
 
 int Report(const Unreachable& e, const std::string& url) {
-  std::cerr << "bleedsim: " << url << ": " << e.what() << "\n";
+  const std::string what = e.what();
+  std::cerr << "bleedsim: " << (what.find(url) == std::string::npos ? url + ": " : "") << what << "\n";
   return 1;
 }
 
