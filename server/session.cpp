@@ -237,10 +237,14 @@ void Session::AddViewer(const std::shared_ptr<Viewer>& viewer) {
 }
 
 void Session::RemoveViewer(const Viewer* viewer) {
+  // A viewer's last reference must not drop while mu_ is held: its destructor comes back here.
+  std::vector<std::shared_ptr<Viewer>> held;
   std::lock_guard lock(mu_);
-  std::erase_if(viewers_, [viewer](const std::weak_ptr<Viewer>& w) {
-    const auto v = w.lock();
-    return !v || v.get() == viewer;
+  std::erase_if(viewers_, [&](const std::weak_ptr<Viewer>& w) {
+    auto v = w.lock();
+    const bool gone = !v || v.get() == viewer;
+    held.push_back(std::move(v));
+    return gone;
   });
 }
 
@@ -314,12 +318,14 @@ bool Session::Work(Registry& registry) {
   }
   if (running) {
     bool watched = false;
+    std::vector<std::shared_ptr<Viewer>> held;  // released after mu_ (see RemoveViewer)
     {
       std::lock_guard lock(mu_);
       waiting_ = false;
       for (const auto& w : viewers_) {
-        const auto v = w.lock();
+        auto v = w.lock();
         if (!v) continue;
+        held.push_back(v);
         watched = true;
         // A lossless viewer with a full window holds the session until it catches up (Resume).
         if (v->Lossless() && v->Backlog() >= Viewer::kLosslessWindow) waiting_ = true;
