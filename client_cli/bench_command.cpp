@@ -26,9 +26,21 @@ std::size_t ProcStatusBytes(const std::string& key) {
 
 }  // namespace
 
+// A cube of size³ water particles at rest in a closed box just larger than it (spacing 1 cm).
+nlohmann::json CubeJson(int size) {
+  const double dx = 0.01, side = size * dx;
+  return {{"fluid", {{"spacing", dx}, {"rest_density", 1000.0}, {"viscosity", 0.001}, {"surface_tension", 0.0}}},
+          {"blocks", {{{"min", {0.0, 0.0, 0.0}}, {"max", {side, side, side}}}}},
+          {"gravity", {0.0, -9.81, 0.0}},
+          {"domain", {{"min", {0.0, 0.0, 0.0}}, {"max", {side, 1.5 * side, side}}, {"boundary", {"wall", "wall", "wall"}}}},
+          {"time", {{"duration", 0.02}, {"fps", 100.0}}}};
+}
+
 int BenchCommand(const BenchOptions& o) {
   SceneOptions so = o.scene;
-  if (o.bench_case == "dambreak" || o.bench_case == "dambreak_fine") {
+  if (o.bench_case == "neighbors") {
+    so.builtin = CubeJson(o.size);
+  } else if (o.bench_case == "dambreak" || o.bench_case == "dambreak_fine") {
     so.builtin = DambreakJson(o.bench_case == "dambreak" ? 0.025 : 0.0125);  // its own 2 s
   } else {
     if (o.bench_case != "default") so.scene_path = o.bench_case;
@@ -83,6 +95,13 @@ int BenchCommand(const BenchOptions& o) {
       {"density_error_max", error_max},
       {"dt_mean", steps ? sim.Time() / static_cast<double>(steps) : 0.0},
   };
+  if (stages.count("neighbors") && steps > 0 && stages["neighbors"] > 0) {
+    // The neighbour search: its share of a step, and neighbour pairs found per second.
+    const double seconds = stages["neighbors"];
+    out["neighbors_s_per_step"] = seconds / static_cast<double>(steps);
+    out["neighbor_pairs_per_s"] = sim.MeanNeighbors() * static_cast<double>(particle_steps) / seconds;
+    out["neighbors_share"] = wall > 0 ? seconds / wall : 0.0;
+  }
   if (o.json) {
     std::cout << out.dump(2) << "\n";
   } else {

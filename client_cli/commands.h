@@ -35,9 +35,10 @@ struct RunOptions {
 int RunCommand(const RunOptions& options);
 
 struct BenchOptions {
-  std::string bench_case;             ///< "default", or a scene file
+  std::string bench_case;             ///< "default", "dambreak", "dambreak_fine", "neighbors" or a scene file
   SceneOptions scene;
   int threads = 0;
+  int size = 40;                      ///< neighbors: particles along the cube's edge (size³ in all)
   bool json = false;
 };
 int BenchCommand(const BenchOptions& options);

@@ -88,10 +88,13 @@ int main(int argc, char** argv) {
   auto* bench_cmd = app.add_subcommand("bench", "throughput, real-time factor, memory, seconds per stage");
   bench_cmd->add_option("case", bench.bench_case,
                         "'default', 'dambreak' (6,859 particles of water, r = 0.025 m), 'dambreak_fine' "
-                        "(59,319, r = 0.0125 m) or a scene file")->required();
+                        "(59,319, r = 0.0125 m), 'neighbors' (a cube of --size³ at rest: the neighbour search "
+                        "and how a step's cost grows with the particle count) or a scene file")->required();
   bench_cmd->add_option("--duration", bench.scene.duration, "simulated seconds (default 0.1)")
       ->check(CLI::NonNegativeNumber);
   bench_cmd->add_option("--threads", bench.threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  bench_cmd->add_option("--size", bench.size, "neighbors: particles along the cube's edge (default 40: 64,000)")
+      ->check(CLI::Range(4, 400));
   bench_cmd->add_option("--set", bench.scene.sets, "override one scene value: KEY=JSON (dotted key)");
   bench_cmd->add_flag("--json", bench.json, "print JSON");
 

@@ -105,6 +105,9 @@ check "render of a folder without frames exits 2" 2 "${bin}" render "${tmp}/run"
 expect_text "it says what is missing" "frame_NNNN.pov"
 
 check "an unknown study is bad usage" 2 "${bin}" validate nothing
+check "bench neighbors" 0 "${bin}" bench neighbors --size 12 --duration 0.005 --json
+expect_text "bench neighbors reports pairs per second" '"neighbor_pairs_per_s"'
+expect_text "bench neighbors is a 12³ cube" '"particles": 1728'
 check "bench dambreak" 0 "${bin}" bench dambreak --duration 0.05 --json
 expect_text "dambreak is the 19³ lattice" '"particles": 6859'
 expect_text "bench reports the density error" '"density_error_max"'
