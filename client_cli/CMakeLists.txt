@@ -2,6 +2,6 @@
 # bleedsim-server (submit, cut, sessions; Beast in server_client.cpp only).
 find_package(Boost 1.81 REQUIRED)
 add_executable(bleedsim main.cpp run_command.cpp bench_command.cpp render_command.cpp validate_command.cpp
-  progress.cpp remote_commands.cpp server_client.cpp)
+  progress.cpp outputs.cpp remote_commands.cpp server_client.cpp)
 target_link_libraries(bleedsim PRIVATE bleedsim::engine bleedsim_wire Boost::headers CLI11::CLI11 bleedsim_warnings)
 install(TARGETS bleedsim RUNTIME DESTINATION bin)

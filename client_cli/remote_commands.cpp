@@ -1,5 +1,6 @@
 // bleedsim submit, cut and sessions: the commands that talk to a bleedsim-server.
 #include "commands.h"
+#include "outputs.h"
 #include "progress.h"
 #include "server_client.h"
 
@@ -22,12 +23,6 @@ namespace {
 
 using nlohmann::json;
 using namespace std::chrono_literals;
-
-std::string FrameName(const std::string& dir, const char* stem, long frame, const char* ext) {
-  char name[64];
-  std::snprintf(name, sizeof(name), "%s_%04ld.%s", stem, frame, ext);
-  return (std::filesystem::path(dir) / name).string();
-}
 
 // The answer to a problem: its detail on stderr, exit 2 for the client's fault, 1 for the server's.
 int Report(const ServerProblem& p, bool as_json) {
@@ -103,22 +98,15 @@ int SubmitCommand(const SubmitOptions& o) {
                                        "application/x-protobuf");
     if (r.status != 200) throw ServerProblem(r.status, json{{"detail", "the skin could not be fetched"}});
     skin = ToTriangles(server::DecodeMeshMessage(r.body));
-    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = -lo;
+    std::vector<Eigen::Vector3d> points;
     for (const auto& w : state["wounds"]) {
-      for (const auto& p : w["path"]) {
-        const Eigen::Vector3d x(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
-        lo = lo.cwiseMin(x);
-        hi = hi.cwiseMax(x);
-      }
+      for (const auto& p : w["path"]) points.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
     }
-    if (hi.x() >= lo.x()) {
-      focus.lo = lo - Eigen::Vector3d::Constant(0.02);
-      focus.hi = hi + Eigen::Vector3d::Constant(0.02);
-    }
+    focus = FocusOn(points);
   }
 
   // The wounds with their projected paths, as `run` writes them.
-  if (!state["wounds"].empty()) std::ofstream(std::filesystem::path(o.out_dir) / "wounds.json") << state["wounds"].dump(1) << "\n";
+  WriteWoundsJson(o.out_dir, state["wounds"]);
   std::ofstream stats(std::filesystem::path(o.out_dir) / "stats.jsonl");
   if (!stats) throw InputError("cannot write stats.jsonl in '" + o.out_dir + "'");
   std::string query = "encoding=" + o.encoding + "&lossless=1";

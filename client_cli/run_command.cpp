@@ -1,5 +1,6 @@
 // bleedsim run: steps a scene to its duration, writing stats.jsonl and per-frame outputs.
 #include "commands.h"
+#include "outputs.h"
 #include "progress.h"
 
 #include <bleedsim/errors.h>
@@ -14,12 +15,6 @@
 
 namespace bleedsim::cli {
 namespace {
-
-std::string FrameName(const std::string& dir, const char* stem, long frame, const char* ext) {
-  char name[64];
-  std::snprintf(name, sizeof(name), "%s_%04ld.%s", stem, frame, ext);
-  return (std::filesystem::path(dir) / name).string();
-}
 
 }  // namespace
 
@@ -43,31 +38,14 @@ int RunCommand(const RunOptions& o) {
   const long frames = static_cast<long>(std::llround(duration * sim.GetScene().time.fps));
   if (o.particles) WriteParticlesPly(FrameName(o.out_dir, "particles", 0, "ply"), sim.Particles(), hardening);
   // The wounds with their projected paths, once; each stats line carries their rates.
-  if (!sim.Wounds().empty()) {
-    nlohmann::json wounds = nlohmann::json::array();
-    for (const auto& w : sim.Wounds()) wounds.push_back(w.ToJson());
-    std::ofstream(std::filesystem::path(o.out_dir) / "wounds.json") << wounds.dump(1) << "\n";
-  }
+  nlohmann::json wounds = nlohmann::json::array();
+  for (const auto& w : sim.Wounds()) wounds.push_back(w.ToJson());
+  WriteWoundsJson(o.out_dir, wounds);
 
   // The camera of POV-Ray frames frames the wounds (or the initial blood), the same every frame.
-  CameraFocus focus;
-  {
-    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e30), hi = -lo;
-    for (const auto& w : sim.Wounds()) {
-      for (const auto& p : w.path) {
-        lo = lo.cwiseMin(p);
-        hi = hi.cwiseMax(p);
-      }
-    }
-    for (const auto& x : sim.Particles().x) {
-      lo = lo.cwiseMin(x);
-      hi = hi.cwiseMax(x);
-    }
-    if (hi.x() >= lo.x()) {
-      focus.lo = lo - Eigen::Vector3d::Constant(0.02);
-      focus.hi = hi + Eigen::Vector3d::Constant(0.02);
-    }
-  }
+  std::vector<Eigen::Vector3d> points(sim.Particles().x);
+  for (const auto& w : sim.Wounds()) points.insert(points.end(), w.path.begin(), w.path.end());
+  const CameraFocus focus = FocusOn(points);
   Progress progress(duration);
   double wall = 0.0;
   for (long f = 1; f <= frames; ++f) {

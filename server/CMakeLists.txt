@@ -13,7 +13,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${BLEEDSIM_PROTO
 file(READ "${BLEEDSIM_PROTO}" BLEEDSIM_PROTO_TEXT)
 configure_file(openapi_text.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/openapi_text.cpp" @ONLY)
 
-add_library(bleedsim_server_core STATIC session.cpp metrics.cpp)
+add_library(bleedsim_server_core STATIC session.cpp registry.cpp checkpoint.cpp client_scene.cpp log.cpp metrics.cpp)
 target_include_directories(bleedsim_server_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(bleedsim_server_core PUBLIC bleedsim_wire
   Boost::headers PRIVATE bleedsim_warnings)

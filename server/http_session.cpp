@@ -15,6 +15,16 @@
 namespace bleedsim::server {
 namespace beast = boost::beast;
 
+namespace {
+// The request to answer when none could be read: HTTP/1.1, and the connection closes after.
+Request Unparsed() {
+  Request req;
+  req.version(11);
+  req.keep_alive(false);
+  return req;
+}
+}  // namespace
+
 HttpSession::HttpSession(boost::asio::ip::tcp::socket&& socket, Server& server)
     : stream_(std::move(socket)), timer_(stream_.get_executor()), server_(server) {
   beast::error_code ec;
@@ -61,21 +71,15 @@ void HttpSession::OnReadHeader(beast::error_code ec, std::size_t) {
   if (timed_out_) {
     // Silence on an idle connection is no error; a header begun and not finished is.
     if (buffer_.size() == 0 && !parser_->got_some()) return DoClose();
-    Request dummy;
-    dummy.version(11);
-    dummy.keep_alive(false);
-    return Send(ProblemResponse(dummy, 408, "the request header did not arrive within " +
+    return Send(ProblemResponse(Unparsed(), 408, "the request header did not arrive within " +
                                                 std::to_string(o.header_timeout_s) + " s"));
   }
   if (ec) {
-    Request dummy;
-    dummy.version(11);
-    dummy.keep_alive(false);
     if (ec == http::error::header_limit) {
-      return Send(ProblemResponse(dummy, 431, "the request header exceeds " + std::to_string(o.header_limit) +
+      return Send(ProblemResponse(Unparsed(), 431, "the request header exceeds " + std::to_string(o.header_limit) +
                                                   " bytes (--header-limit)"));
     }
-    return Send(ProblemResponse(dummy, 400, "a malformed HTTP request: " + ec.message()));
+    return Send(ProblemResponse(Unparsed(), 400, "a malformed HTTP request: " + ec.message()));
   }
   auto& req = parser_->get();
   started_ = std::chrono::steady_clock::now();

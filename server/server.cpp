@@ -1,6 +1,7 @@
 // The server's shared parts and its request log.
 #include "server.h"
 
+#include "log.h"
 #include "websocket_session.h"
 
 #include <chrono>
@@ -31,22 +32,14 @@ void Server::CloseStreams() {
 
 void LogRequest(const std::string& remote, const Request& req, const std::string& route, int status,
                 std::size_t bytes, double seconds) {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char ts[32];
-  std::strftime(ts, sizeof(ts), "%Y-%m-%dT%H:%M:%SZ", &tm);
   const std::string target(req.target());
-  nlohmann::json line = {{"ts", ts},
-                         {"remote", remote},
-                         {"method", std::string(req.method_string())},
-                         {"path", target.substr(0, target.find('?'))},  // no query: it may hold a token
-                         {"route", route},
-                         {"status", status},
-                         {"bytes", bytes},
-                         {"ms", std::round(seconds * 1e5) / 100.0}};
-  std::cerr << line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+  LogEvent({{"remote", remote},
+            {"method", std::string(req.method_string())},
+            {"path", target.substr(0, target.find('?'))},  // no query: it may hold a token
+            {"route", route},
+            {"status", status},
+            {"bytes", bytes},
+            {"ms", std::round(seconds * 1e5) / 100.0}});
 }
 
 }  // namespace bleedsim::server

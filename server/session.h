@@ -66,6 +66,9 @@ struct MeshFolders {
 /// @throw SceneError naming the key; MeshError.
 Scene LoadClientScene(const nlohmann::json& doc, const MeshFolders& folders);
 
+/// @brief Position precision of a session's MESHOPT frames: a sixth of its surface voxel.
+float MeshPrecision(const Simulation& sim);
+
 struct SessionLimits {
   std::size_t max_sessions = 16;
   std::size_t max_particles = 200000;   ///< per session
