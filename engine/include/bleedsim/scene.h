@@ -107,6 +107,7 @@ struct DomainParams {
   Vec3 max = Vec3::Zero();
   std::array<AxisBoundary, 3> boundary{AxisBoundary::kOpen, AxisBoundary::kOpen,
                                        AxisBoundary::kOpen};
+  Vec3 wall_velocity = Vec3::Zero();  ///< m/s, of the wall faces at `max` (tangential part)
 };
 
 struct TimeParams {

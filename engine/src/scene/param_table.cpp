@@ -172,6 +172,9 @@ std::vector<ParamSpec> MakeTable() {
        {"open", "wall", "periodic"},
        "Per axis x, y, z: open removes and counts particles that leave, wall reflects them, "
        "periodic wraps them."},
+      {"/domain/wall_velocity", T::kVec3, json::array({0.0, 0.0, 0.0}), "m/s", -1e3, 1e3, {},
+       "Velocity of the wall faces at the domain's upper corner (their part along the face; the "
+       "faces at the lower corner stay at rest): a plane Couette flow between two walls."},
       {"/domain/margin", T::kNumber, 0.05, "m", 0, 100, {},
        "Margin of the computed domain around skin and blood."},
       Live({"/time/duration", T::kNumber, 5.0, "s", 0, 1e6, {}, "Simulated time of a run."}),

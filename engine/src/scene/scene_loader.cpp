@@ -384,6 +384,7 @@ Scene LoadScene(const json& doc, const std::string& base_dir) {
   const json& dm = r["domain"];
   s.domain_margin = dm["margin"].get<double>();
   for (int a = 0; a < 3; ++a) s.domain.boundary[a] = Boundary(dm["boundary"][a].get<std::string>());
+  s.domain.wall_velocity = V3(dm["wall_velocity"]);
   if (dm["min"].is_null() != dm["max"].is_null()) {
     throw SceneError(dm["min"].is_null() ? "/domain/min" : "/domain/max",
                      "give both domain corners, or neither");

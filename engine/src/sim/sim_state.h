@@ -32,6 +32,11 @@ struct SimState {
   double rho0 = 0.0;                     // kg/m³
   double sound_speed = 0.0;              // m/s
   double min_skin_distance = 0.0;        // particles keep at least this far from the skin, m
+  // Factors that make the symmetric pressure force and the Laplacian of [MCG03]'s viscosity exact
+  // on the rest lattice (for a linear pressure and a quadratic velocity), as LatticeMass makes
+  // the density exact there (see LatticeCorrections in wall_tables.h).
+  double pressure_correction = 1.0;
+  double viscosity_correction = 1.0;
 
   double t = 0.0;                        // s
   double dt = 0.0;                       // s, of the step being taken
@@ -53,15 +58,26 @@ struct SimState {
   /// (d from the particle's side) and the domain's wall faces; n points toward the particle.
   template <class Fn>
   void ForEachBoundary(std::size_t i, Fn&& fn) const {
+    ForEachMovingBoundary(i, [&](double d, const Eigen::Vector3d& n, const Eigen::Vector3d&) { fn(d, n); });
+  }
+  /// @brief As ForEachBoundary, with the boundary's velocity: fn(d, n, v). The skin is at rest;
+  /// the wall faces at the domain's upper corner move along themselves at /domain/wall_velocity.
+  template <class Fn>
+  void ForEachMovingBoundary(std::size_t i, Fn&& fn) const {
     if (skin && ps.side[i] != 0 && ps.skin_d[i] < h) {
-      fn(static_cast<double>(ps.skin_d[i]), Eigen::Vector3d(ps.skin_n[i].cast<double>()));
+      fn(static_cast<double>(ps.skin_d[i]), Eigen::Vector3d(ps.skin_n[i].cast<double>()),
+         Eigen::Vector3d::Zero());
     }
     if (!any_wall) return;
     for (int a = 0; a < 3; ++a) {
       if (scene.domain.boundary[a] != AxisBoundary::kWall) continue;
       const double lo = ps.x[i][a] - scene.domain.min[a], hi = scene.domain.max[a] - ps.x[i][a];
-      if (lo < h) fn(lo, Eigen::Vector3d(Eigen::Vector3d::Unit(a)));
-      if (hi < h) fn(hi, Eigen::Vector3d(-Eigen::Vector3d::Unit(a)));
+      if (lo < h) fn(lo, Eigen::Vector3d(Eigen::Vector3d::Unit(a)), Eigen::Vector3d::Zero());
+      if (hi < h) {
+        Eigen::Vector3d v = scene.domain.wall_velocity;
+        v[a] = 0.0;
+        fn(hi, Eigen::Vector3d(-Eigen::Vector3d::Unit(a)), v);
+      }
     }
   }
   bool any_wall = false;                 // some domain axis is a wall

@@ -116,6 +116,9 @@ Simulation::Simulation(Scene scene, SimulationOptions options)
   s.h = h;
   s.rho0 = sc.fluid.rest_density;
   s.mass = detail::LatticeMass(s.kernels, spacing, s.rho0);
+  const detail::LatticeSums sums = detail::LatticeOperatorSums(s.kernels, spacing, s.mass, s.rho0);
+  s.pressure_correction = 1.0 / sums.pressure;
+  s.viscosity_correction = 1.0 / sums.viscosity;
   s.min_skin_distance = 0.5 * spacing;
   s.sound_speed = sc.fluid.speed_of_sound > 0
                       ? sc.fluid.speed_of_sound

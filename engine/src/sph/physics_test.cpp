@@ -112,7 +112,8 @@ TEST(Hardening, SurfaceTimersRunFastestAndSetMu) {
   double t_surface = 0, t_interior = 0;
   for (std::size_t i = 0; i < ps.Size(); ++i) {
     EXPECT_NEAR(ps.mu[i], detail::HardeningUeda::Viscosity(sim.GetScene().hardening, 0.0035, ps.timer[i]), 1e-6);
-    EXPECT_LE(ps.timer[i], sim.Time() * 1.000001);
+    // The timer is a float column summed step by step: equal to the time to float rounding.
+    EXPECT_LE(ps.timer[i], sim.Time() * (1.0 + 1e-4));
     if (ps.layer[i] == Layer::kSurface) t_surface = std::max<double>(t_surface, ps.timer[i]);
     if (ps.layer[i] == Layer::kInterior) t_interior = std::max<double>(t_interior, ps.timer[i]);
   }

@@ -41,11 +41,21 @@ void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_ove
       if (vr < 0.0 && av > 0.0) pair += av * (-vr) / (0.5 * (ps.rho[i] + ps.rho[j]) * (r2 + eps2));
       acc -= s.mass * pair * s.kernels.SpikyGrad(r, r2);
     }
-    // Mirrored pressure on the boundaries' virtual lattice: pushes along the outward normal.
+    // The boundaries' virtual lattice carries the particle's pressure plus the hydrostatic
+    // pressure of its depth below it, p_b = p_i + ρ_i (−g·n)(d + d_b) (the wall pressure of
+    // Adami, Hu & Adams 2012, for a wall at rest), never below zero: pushes along the normal.
     s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d& normal) {
-      acc -= 2.0 * pi_rho2 * s.wall->Get(WallTables::kSpikyGradNormal, d) * normal;
+      const double grad = s.wall->Get(WallTables::kSpikyGradNormal, d);
+      if (grad == 0.0) return;
+      const double depth = s.wall->Get(WallTables::kSpikyGradNormalDepth, d) / grad;
+      const double rho = ps.rho[i];
+      const double p_b = std::max(0.0, ps.p[i] - rho * s.scene.gravity.dot(normal) * depth);
+      acc -= (pi_rho2 + p_b / (rho * rho)) * grad * normal;
     });
-    ps.a[i] += acc.cast<float>();
+    // Scaled so that a linear pressure field gives its gradient exactly on the rest lattice
+    // (the bare sum gives 0.947 of it at h = 2 spacings: a hydrostatic column 6 % too deep in
+    // pressure).
+    ps.a[i] += (s.pressure_correction * acc).cast<float>();
   });
 }
 

@@ -91,11 +91,14 @@ class ViscosityWeiler2018 final : public Stage {
  private:
   double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, const Eigen::Vector3d& r) const;
   /// @brief The skin's and walls' no-slip friction on particle i, 1/s (the explicit solver's).
-  static double WallFriction(const SimState& s, std::size_t i);
+  /// @brief The no-slip walls' friction on particle i, per unit velocity (1/s), and into `pull`
+  /// the same weighted by the walls' own velocities (m/s²).
+  static double WallFriction(const SimState& s, std::size_t i, Eigen::Vector3d& pull);
   double tolerance_;
   int max_iterations_;
   double correction_;  // makes the sum exact on a rest lattice (see the constructor)
   std::vector<double> wall_;
+  std::vector<Eigen::Vector3d> wall_pull_;
   std::vector<Eigen::Matrix3f> precond_;
   std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
   std::vector<std::size_t> offset_;         // per particle, its first pair

@@ -1,7 +1,9 @@
 // Viscosity of eq. (4) in [UOF] (the Laplacian form of Müller et al. 2003, eq. 14) with a
 // per-particle μ, explicit. The pair coefficient is the mean (μ_i + μ_j)/2, so the pair forces
 // are equal and opposite and momentum is conserved. Against frozen scab a particle sees a
-// no-slip solid with its own μ; against the skin, a no-slip wall (wall_tables.h).
+// no-slip solid with its own μ; against the skin and the domain's walls, a no-slip wall whose
+// virtual particles extrapolate the velocity to the wall's (wall_tables.h, kViscNoSlip). The
+// sum is scaled to be exact on the rest lattice (SimState::viscosity_correction).
 #include "sph/stages.h"
 
 #include "core/parallel.h"
@@ -31,10 +33,10 @@ void ViscosityUeda::Run(SimState& s) {
       acc += (mu_ij * s.mass / ps.rho[j] * s.kernels.ViscLaplacian(r.squaredNorm())) *
              (ps.v[j] - ps.v[i]);
     }
-    s.ForEachBoundary(i, [&](double d, const Eigen::Vector3d&) {
-      acc -= mu_i * s.wall->Get(WallTables::kViscLaplacian, d) * ps.v[i];
+    s.ForEachMovingBoundary(i, [&](double d, const Eigen::Vector3d&, const Eigen::Vector3d& v_wall) {
+      acc -= mu_i * s.wall->Get(WallTables::kViscNoSlip, d) * (ps.v[i] - v_wall);
     });
-    ps.a[i] += (acc / ps.rho[i]).cast<float>();
+    ps.a[i] += (s.viscosity_correction * acc / ps.rho[i]).cast<float>();
   });
 }
 

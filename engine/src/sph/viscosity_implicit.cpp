@@ -4,7 +4,7 @@
 // integrated backward: (I + dt·L) v' = v*, L the 3×3-block graph Laplacian of that sum (symmetric,
 // positive semi-definite), solved matrix-free by conjugate gradients with a block-Jacobi
 // preconditioner, warm-started from v*. Frozen scab is a no-slip solid at rest; the skin and
-// walls are no-slip by the wall table of the explicit solver, on the diagonal.
+// walls are no-slip by the explicit solver's wall table (kViscNoSlip), on the diagonal.
 #include "sph/stages.h"
 
 #include "core/parallel.h"
@@ -60,10 +60,13 @@ double ViscosityWeiler2018::PairCoefficient(const SimState& s, std::size_t i, st
          s.kernels.SpikyGradScalar(r2) / (r2 + 0.01 * s.h * s.h);
 }
 
-double ViscosityWeiler2018::WallFriction(const SimState& s, std::size_t i) {
+double ViscosityWeiler2018::WallFriction(const SimState& s, std::size_t i, Vector3d& pull) {
   double wall = 0.0;
-  s.ForEachBoundary(i, [&](double d, const Vector3d&) {
-    wall += s.ps.mu[i] * s.wall->Get(WallTables::kViscLaplacian, d) / s.ps.rho[i];
+  pull.setZero();
+  s.ForEachMovingBoundary(i, [&](double d, const Vector3d&, const Vector3d& v_wall) {
+    const double f = s.viscosity_correction * s.ps.mu[i] * s.wall->Get(WallTables::kViscNoSlip, d) / s.ps.rho[i];
+    wall += f;
+    pull += f * v_wall;
   });
   return wall;
 }
@@ -83,7 +86,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     b_.assign(ps.v.begin(), ps.v.end());
     ParallelFor("viscosity_forward", n, [&](std::size_t i) {
       if (s.IsFrozen(i)) return;
-      Vector3d lv = WallFriction(s, i) * b_[i];
+      Vector3d pull;
+      Vector3d lv = WallFriction(s, i, pull) * b_[i] - pull;
       for (const std::uint32_t j : s.grid.Neighbors(i)) {
         const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
         const Vector3d vj = s.IsFrozen(j) ? Vector3d::Zero() : b_[j];
@@ -120,13 +124,14 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   };
   // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction.
   wall_.assign(n, 0.0);
+  wall_pull_.assign(n, Vector3d::Zero());
   precond_.resize(n);
   ParallelFor("viscosity_precondition", n, [&](std::size_t i) {
     if (s.IsFrozen(i)) {
       precond_[i].setZero();
       return;
     }
-    wall_[i] = WallFriction(s, i);
+    wall_[i] = WallFriction(s, i, wall_pull_[i]);
     Matrix3d block = Matrix3d::Identity() * (1.0 + dt * wall_[i]);
     std::size_t k = offset_[i];
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
@@ -139,9 +144,14 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     precond_[i] = block.inverse().cast<float>();
   });
 
+  // Backward Euler with moving walls: (I + dt·L + dt·W) v' = v* + dt·W v_wall.
   b_.assign(ps.v.begin(), ps.v.end());
   for (std::size_t i = 0; i < n; ++i) {
-    if (s.IsFrozen(i)) b_[i].setZero();
+    if (s.IsFrozen(i)) {
+      b_[i].setZero();
+    } else {
+      b_[i] += dt * wall_pull_[i];
+    }
   }
   // Preconditioned conjugate gradients on the velocities, from v* (the velocity without viscosity).
   x_ = b_;
