@@ -81,10 +81,12 @@ struct SessionsOptions {
 int SessionsCommand(const SessionsOptions& options);
 
 struct ValidateOptions {
-  std::string what;                   ///< "stability"
+  std::vector<std::string> cases;     ///< empty: every case
   bool quick = false;
   std::string csv;
 };
 int ValidateCommand(const ValidateOptions& options);
+/// @brief The stability study's table (stability_study.cpp); `csv` empty writes no CSV.
+int StabilityStudy(bool quick, const std::string& csv);
 
 }  // namespace bleedsim::cli

@@ -110,10 +110,15 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
 
   cli::ValidateOptions validate;
-  auto* validate_cmd = app.add_subcommand("validate", "numerical studies: stability on stiff and extreme cases");
-  validate_cmd->add_option("study", validate.what, "stability")->required()->check(CLI::IsMember({"stability"}));
-  validate_cmd->add_flag("--quick", validate.quick, "short runs (0.1 s, 10 s of wall clock a case)");
-  validate_cmd->add_option("--csv", validate.csv, "also write the table as CSV");
+  auto* validate_cmd = app.add_subcommand(
+      "validate", "error against run time: hydrostatic, poiseuille, couette, spreading, adsorption, hardening "
+                  "(each at several resolutions), and stability on stiff and extreme cases; none named: all");
+  validate_cmd->add_option("case", validate.cases, "cases to run")
+      ->check(CLI::IsMember({"hydrostatic", "poiseuille", "couette", "spreading", "adsorption", "hardening",
+                             "stability"}));
+  validate_cmd->add_flag("--quick", validate.quick, "the small resolutions (all cases in about two minutes)");
+  validate_cmd->add_option("--csv", validate.csv,
+                           "also write the table as CSV (stability beside it, as FILE_stability.csv)");
 
   const char* env_token = std::getenv("BLEEDSIM_TOKEN");
   const std::string default_token = env_token ? env_token : "";

@@ -11,6 +11,11 @@ target_compile_options(bleedsim_validation_tests PRIVATE -Wno-restrict)
 target_compile_definitions(bleedsim_validation_tests PRIVATE BLEEDSIM_SOURCE_DIR="${BLEEDSIM_SOURCE_DIR}")
 gtest_discover_tests(bleedsim_validation_tests PROPERTIES LABELS validation TIMEOUT 900 DISCOVERY_TIMEOUT 60)
 
+# The accuracy cases of `bleedsim validate` at their --quick resolutions, with their bounds.
+add_executable(bleedsim_accuracy_tests validation/accuracy_test.cpp)
+target_link_libraries(bleedsim_accuracy_tests PRIVATE bleedsim_validation GTest::gtest_main bleedsim_warnings)
+gtest_discover_tests(bleedsim_accuracy_tests PROPERTIES LABELS validation TIMEOUT 900 DISCOVERY_TIMEOUT 60)
+
 # The command line: exit codes, messages and output files.
 add_test(NAME cli.commands COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE:bleedsim> ${BLEEDSIM_SOURCE_DIR})
 set_tests_properties(cli.commands PROPERTIES LABELS unit TIMEOUT 300)
