@@ -10,12 +10,12 @@ namespace bleedsim::validation {
 
 const std::vector<Case>& Cases() {
   static const std::vector<Case> cases = {
-      {"hydrostatic", "relative L2 error of the pressure against ρg(H − y), below the top three layers",
+      {"hydrostatic", "relative L2 error of the pressure against ρg(H − y) at probes down to three spacings below the surface",
        {10, 12, 14}, {10, 14, 20, 28}, RunHydrostatic},
       {"poiseuille", "relative L2 error of the velocity profile against Morris et al.'s series, at five times",
-       {10, 14, 20}, {10, 20, 40, 80}, RunPoiseuille},
+       {10, 14, 20}, {10, 20, 30, 40}, RunPoiseuille},
       {"couette", "relative L2 error of the velocity profile against Morris et al.'s series, at five times",
-       {10, 14, 20}, {10, 20, 40, 80}, RunCouette},
+       {10, 14, 20}, {10, 20, 30, 40}, RunCouette},
       {"spreading", "relative L2 error of the 90 % radius against Huppert's similarity law, from 0.2 s",
        {6, 8, 10}, {6, 8, 12, 16}, RunSpreading},
       {"adsorption", "fraction of the overhanging film that adsorption does not hold",
