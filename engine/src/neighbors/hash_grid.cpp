@@ -7,6 +7,10 @@
 
 #include <tbb/parallel_sort.h>
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -65,7 +69,8 @@ HashGrid::HashGrid(const Vec3& domain_min, const Vec3& domain_max,
 std::array<std::int64_t, 3> HashGrid::CellOf(const Eigen::Vector3d& x) const {
   std::array<std::int64_t, 3> c{};
   for (int a = 0; a < 3; ++a) {
-    auto ci = static_cast<std::int64_t>(std::floor((x[a] - origin_[a]) / cell_size_[a]));
+    // Truncation is the floor wherever the clamp keeps the value (below zero it gives zero).
+    auto ci = static_cast<std::int64_t>((x[a] - origin_[a]) / cell_size_[a]);
     c[a] = std::clamp<std::int64_t>(ci, 0, cells_[a] - 1);
   }
   return c;
@@ -88,6 +93,7 @@ std::int64_t HashGrid::FindCell(std::uint64_t key) const {
 }
 
 void HashGrid::Build(const std::vector<Eigen::Vector3d>& x) {
+  if (!any_periodic_ && BuildDense(x)) return;
   Sort(x);
   Gather(x);
 }
@@ -123,15 +129,126 @@ void HashGrid::Sort(const std::vector<Eigen::Vector3d>& x) {
     table_[slot] = {key_at(k), static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(e)};
     k = e;
   }
-
-
 }
 
+namespace {
+
+// Appends to `out` the candidates [lo, hi) of sorted positions (sx, sy, sz) within h of xi, as
+// the particle indices order[k], skipping sorted position `self`. Two passes: distances into
+// `d2` (vectorised), then a branch-free compaction, since most candidates fail, unpredictably.
+template <bool kPeriodic>
+std::uint32_t FilterRange(const float* __restrict sx, const float* __restrict sy, const float* __restrict sz,
+                          const std::uint32_t* __restrict order, std::uint32_t lo, std::uint32_t hi,
+                          const Eigen::Vector3f& xi, float h2, std::uint32_t self, const bool* periodic,
+                          const Eigen::Vector3f& length, float* __restrict d2, std::uint32_t* __restrict out) {
+  const std::size_t m = hi - lo;
+  sx += lo;
+  sy += lo;
+  sz += lo;
+  order += lo;
+  const float px = xi.x(), py = xi.y(), pz = xi.z();
+  for (std::size_t k = 0; k < m; ++k) {
+    float dx = px - sx[k], dy = py - sy[k], dz = pz - sz[k];
+    if constexpr (kPeriodic) {
+      if (periodic[0]) dx -= length.x() * std::round(dx / length.x());
+      if (periodic[1]) dy -= length.y() * std::round(dy / length.y());
+      if (periodic[2]) dz -= length.z() * std::round(dz / length.z());
+    }
+    d2[k] = dx * dx + dy * dy + dz * dz;
+  }
+  std::uint32_t cnt = 0;
+  const std::size_t skip = self - lo;  // wraps past m when self is outside the range
+  for (std::size_t k = 0; k < m; ++k) {
+    out[cnt] = order[k];
+    cnt += static_cast<std::uint32_t>((d2[k] < h2) & (k != skip));
+  }
+  return cnt;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define BLEEDSIM_AVX2_FILTER 1
+// For each 8-bit mask, the set lanes first: the permutation that packs them to the left.
+struct LeftPack {
+  std::array<std::array<std::int32_t, 8>, 256> lanes{};
+  constexpr LeftPack() {
+    for (int m = 0; m < 256; ++m) {
+      int k = 0;
+      for (int b = 0; b < 8; ++b) {
+        if (m & (1 << b)) lanes[m][k++] = b;
+      }
+    }
+  }
+};
+constexpr LeftPack kLeftPack;
+
+// FilterRange on open axes with AVX2, eight candidates at a time: the distances' mask selects a
+// permutation that packs the accepted indices to the left, stored whole (`out` has 8 of slack).
+__attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
+    const float* __restrict sx, const float* __restrict sy, const float* __restrict sz,
+    const std::uint32_t* __restrict order, std::uint32_t lo, std::uint32_t hi, const Eigen::Vector3f& xi,
+    float h2, std::uint32_t self, std::uint32_t* __restrict out) {
+  const std::size_t m = hi - lo;
+  sx += lo;
+  sy += lo;
+  sz += lo;
+  order += lo;
+  const std::size_t skip = self - lo;  // wraps past m when self is outside the range
+  const __m256 px = _mm256_set1_ps(xi.x()), py = _mm256_set1_ps(xi.y()), pz = _mm256_set1_ps(xi.z());
+  const __m256 radius2 = _mm256_set1_ps(h2);
+  std::uint32_t cnt = 0;
+  std::size_t k = 0;
+  for (; k + 8 <= m; k += 8) {
+    const __m256 dx = _mm256_sub_ps(px, _mm256_loadu_ps(sx + k));
+    const __m256 dy = _mm256_sub_ps(py, _mm256_loadu_ps(sy + k));
+    const __m256 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(sz + k));
+    const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+    auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(d2, radius2, _CMP_LT_OQ)));
+    if (skip - k < 8) mask &= ~(1u << (skip - k));
+    const __m256i idx = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(order + k));
+    const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
+    cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
+  }
+  for (; k < m; ++k) {
+    const float dx = xi.x() - sx[k], dy = xi.y() - sy[k], dz = xi.z() - sz[k];
+    out[cnt] = order[k];
+    cnt += static_cast<std::uint32_t>((dx * dx + dy * dy + dz * dz < h2) & (k != skip));
+  }
+  return cnt;
+}
+
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
+  return has;
+}
+#endif
+
+}  // namespace
+
 void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
+  FillLists(
+      x, [&](std::size_t i) { return CellOf(x[i]); },
+      [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
+        return NeighborRanges(c, ranges);
+      });
+}
+
+template <class CellFn, class RangesFn>
+void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of, RangesFn&& ranges_of) {
   const std::size_t n = x.size();
-  // Candidates stream from a copy of the positions in cell order.
-  sorted_x_.resize(n);
-  ParallelFor("grid_copy", n, [&](std::size_t k) { sorted_x_[k] = x[order_[k]].cast<float>(); });
+  // Candidates stream from a copy of the positions in cell order, one array per axis; each
+  // particle's sorted position, to skip itself.
+  sx_.resize(n);
+  sy_.resize(n);
+  sz_.resize(n);
+  rank_.resize(n);
+  ParallelFor("grid_copy", n, [&](std::size_t k) {
+    const Eigen::Vector3d& p = x[order_[k]];
+    sx_[k] = static_cast<float>(p.x());
+    sy_[k] = static_cast<float>(p.y());
+    sz_[k] = static_cast<float>(p.z());
+    rank_[order_[k]] = static_cast<std::uint32_t>(k);
+  });
   // Gather neighbour lists block by block; each block owns its storage, reused across builds.
   const std::size_t nblocks = (n + (1u << kBlockShift) - 1) >> kBlockShift;
   narrow_ = n <= 65536;
@@ -141,14 +258,19 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
   count_.resize(n);
   const auto h2 = static_cast<float>(h_ * h_);
   const Eigen::Vector3f length = length_.cast<float>();
+#ifdef BLEEDSIM_AVX2_FILTER
+  const bool avx2 = vector_filter_ && !any_periodic_ && HasAvx2();
+#else
+  constexpr bool avx2 = false;
+#endif
   ParallelForChunks("grid_neighbors", nblocks, 1, [&](std::size_t b0, std::size_t b1) {
-    // Consecutive particles mostly share a cell (the store is kept in Morton order), so the 27
-    // neighbour-cell ranges are looked up once per run of particles in the same cell.
+    // Consecutive particles mostly share a cell (the store is kept in Morton order), so the
+    // neighbour-cell ranges are found once per run of particles in the same cell.
     std::array<std::int64_t, 3> last_cell{-1, -1, -1};
     std::array<std::array<std::uint32_t, 2>, 27> ranges{};
     int nranges = 0;
-    std::uint32_t candidates = 0;
     std::vector<std::uint32_t> scratch;
+    std::vector<float> d2;
     std::vector<std::uint32_t> list;
     for (std::size_t b = b0; b < b1; ++b) {
       list.clear();
@@ -156,53 +278,36 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
       const std::size_t hi = std::min(n, lo + (std::size_t{1} << kBlockShift));
       for (std::size_t i = lo; i < hi; ++i) {
         begin_[i] = static_cast<std::uint32_t>(list.size());
-        const auto c = CellOf(x[i]);
+        const std::array<std::int64_t, 3> c = cell_of(i);
         if (c != last_cell) {
           last_cell = c;
-          nranges = 0;
-          std::array<std::int64_t, 27> seen{};
-          for (int dz = -1; dz <= 1; ++dz) {
-            for (int dy = -1; dy <= 1; ++dy) {
-              for (int dx = -1; dx <= 1; ++dx) {
-                std::array<std::int64_t, 3> cc{c[0] + dx, c[1] + dy, c[2] + dz};
-                bool outside = false;
-                for (int a = 0; a < 3; ++a) {
-                  if (cc[a] < 0 || cc[a] >= cells_[a]) {
-                    if (periodic_[a]) cc[a] = (cc[a] + cells_[a]) % cells_[a];
-                    else outside = true;
-                  }
-                }
-                if (outside) continue;
-                const std::int64_t slot = FindCell(KeyOf(cc));
-                if (slot < 0) continue;
-                if (std::find(seen.begin(), seen.begin() + nranges, slot) != seen.begin() + nranges) {
-                  continue;
-                }
-                seen[nranges] = slot;
-                ranges[nranges++] = {table_[slot].begin, table_[slot].end};
-                candidates += table_[slot].end - table_[slot].begin;
-              }
-            }
+          nranges = ranges_of(c, ranges);
+          std::size_t total = 0, longest = 0;
+          for (int r = 0; r < nranges; ++r) {
+            total += ranges[r][1] - ranges[r][0];
+            longest = std::max<std::size_t>(longest, ranges[r][1] - ranges[r][0]);
           }
-          if (scratch.size() < candidates) scratch.resize(candidates);
-          candidates = 0;
+          if (scratch.size() < total + 8) scratch.resize(total + 8);
+          if (d2.size() < longest) d2.resize(longest);
         }
-        // Branch-free filter: most candidates fail the distance test, unpredictably.
         const Eigen::Vector3f xi = x[i].cast<float>();
         std::uint32_t cnt = 0;
-        const auto self = static_cast<std::uint32_t>(i);
-        for (int r = 0; r < nranges; ++r) {
-          for (std::uint32_t k = ranges[r][0]; k < ranges[r][1]; ++k) {
-            Eigen::Vector3f d = xi - sorted_x_[k];
-            if (any_periodic_) {
-              for (int a = 0; a < 3; ++a) {
-                if (periodic_[a]) d[a] -= length[a] * std::round(d[a] / length[a]);
-              }
-            }
-            const std::uint32_t j = order_[k];
-            scratch[cnt] = j;
-            cnt += static_cast<std::uint32_t>((d.squaredNorm() < h2) & (j != self));
+#ifdef BLEEDSIM_AVX2_FILTER
+        if (avx2) {
+          for (int r = 0; r < nranges; ++r) {
+            cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],
+                                   xi, h2, rank_[i], scratch.data() + cnt);
           }
+        }
+#endif
+        for (int r = 0; r < nranges && !avx2; ++r) {
+          cnt += any_periodic_
+                     ? FilterRange<true>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
+                                         ranges[r][1], xi, h2, rank_[i], periodic_.data(), length,
+                                         d2.data(), scratch.data() + cnt)
+                     : FilterRange<false>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
+                                          ranges[r][1], xi, h2, rank_[i], periodic_.data(), length,
+                                          d2.data(), scratch.data() + cnt);
         }
         list.insert(list.end(), scratch.begin(), scratch.begin() + cnt);
         if (cnt > std::numeric_limits<std::uint16_t>::max()) {
@@ -218,10 +323,127 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
   });
 }
 
+bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
+  const std::size_t n = x.size();
+  if (n == 0) return false;
+  // Cells of h across y and z, and kDenseSplit narrower columns along x: a particle's candidates
+  // are then the 9 rows around its cell, each cut to the (2·kDenseSplit + 1) columns that reach
+  // within h of it, 2.25 h of row instead of 3 h. The particles' box in those cells; too sparse
+  // a box goes to the hash table instead.
+  const double column = cell_size_[0] / kDenseSplit;
+  const auto max_column = cells_[0] * kDenseSplit - 1;
+  auto column_of = [&](double px) {
+    return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((px - origin_[0]) / column)), 0, max_column);
+  };
+  using Box = std::array<std::int64_t, 6>;
+  cell_.resize(n);
+  const Box box = ParallelReduce(
+      "grid_box", n,
+      Box{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int64_t>::max(),
+          std::numeric_limits<std::int64_t>::max(), -1, -1, -1},
+      [&](std::size_t i) {
+        auto c = CellOf(x[i]);
+        c[0] = column_of(x[i].x());
+        cell_[i] = {static_cast<std::int32_t>(c[0]), static_cast<std::int32_t>(c[1]), static_cast<std::int32_t>(c[2])};
+        return Box{c[0], c[1], c[2], c[0], c[1], c[2]};
+      },
+      [](Box a, const Box& b) {
+        for (int k = 0; k < 3; ++k) a[k] = std::min(a[k], b[k]);
+        for (int k = 3; k < 6; ++k) a[k] = std::max(a[k], b[k]);
+        return a;
+      });
+  for (int a = 0; a < 3; ++a) {
+    box_min_[a] = box[a];
+    box_cells_[a] = box[a + 3] - box[a] + 1;
+  }
+  const std::size_t cells = static_cast<std::size_t>(box_cells_[0] * box_cells_[1] * box_cells_[2]);
+  if (cells > kDenseSplit * (8 * n + 65536)) return false;
+  // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
+  // range. Stable, so the order is deterministic.
+  keys_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& c = cell_[i];
+    keys_[i] = static_cast<std::uint64_t>(
+        (c[0] - box_min_[0]) + box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])));
+  }
+  cell_start_.assign(cells + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i] + 1];
+  for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+  order_.resize(n);
+  scatter_.assign(cell_start_.begin(), cell_start_.end() - 1);
+  for (std::size_t i = 0; i < n; ++i) order_[scatter_[keys_[i]]++] = static_cast<std::uint32_t>(i);
+  table_.clear();  // the hash table is stale; FindCell is not used on this path
+  // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.
+  FillLists(
+      x, [&](std::size_t i) { return std::array<std::int64_t, 3>{column_of(x[i].x() - h_), cell_[i][1], cell_[i][2]}; },
+      [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
+        const std::int64_t cy = c[1] - box_min_[1], cz = c[2] - box_min_[2];
+        const std::int64_t x0 = std::max<std::int64_t>(c[0] - box_min_[0], 0);
+        const std::int64_t x1 = std::min<std::int64_t>(c[0] + 2 * kDenseSplit - box_min_[0], box_cells_[0] - 1);
+        const std::int64_t y1 = std::min(cy + 1, box_cells_[1] - 1), z1 = std::min(cz + 1, box_cells_[2] - 1);
+        int nranges = 0;
+        if (x1 < x0) return 0;
+        for (std::int64_t z = std::max<std::int64_t>(cz - 1, 0); z <= z1; ++z) {
+          for (std::int64_t y = std::max<std::int64_t>(cy - 1, 0); y <= y1; ++y) {
+            const std::int64_t row = box_cells_[0] * (y + box_cells_[1] * z);
+            const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
+            if (e > b) ranges[nranges++] = {b, e};
+          }
+        }
+        return nranges;
+      });
+  return true;
+}
+
+int HashGrid::NeighborRanges(const std::array<std::int64_t, 3>& c,
+                             std::array<std::array<std::uint32_t, 2>, 27>& ranges) const {
+  // The Morton key is the OR of each axis's spread bits: spread each neighbouring coordinate once.
+  std::array<std::array<std::uint64_t, 3>, 3> spread{};
+  std::array<std::array<bool, 3>, 3> valid{};
+  for (int a = 0; a < 3; ++a) {
+    for (int d = -1; d <= 1; ++d) {
+      std::int64_t cc = c[a] + d;
+      valid[a][d + 1] = true;
+      if (cc < 0 || cc >= cells_[a]) {
+        if (periodic_[a]) cc = (cc + cells_[a]) % cells_[a];
+        else valid[a][d + 1] = false;
+      }
+      spread[a][d + 1] = Spread3(static_cast<std::uint64_t>(std::max<std::int64_t>(cc, 0))) << a;
+    }
+  }
+  int nranges = 0;
+  std::array<std::int64_t, 27> seen{};
+  for (int dz = 0; dz < 3; ++dz) {
+    if (!valid[2][dz]) continue;
+    for (int dy = 0; dy < 3; ++dy) {
+      if (!valid[1][dy]) continue;
+      for (int dx = 0; dx < 3; ++dx) {
+        if (!valid[0][dx]) continue;
+        const std::int64_t slot = FindCell(spread[0][dx] | spread[1][dy] | spread[2][dz]);
+        if (slot < 0) continue;
+        // A periodic axis of three cells wraps onto the same cell twice.
+        if (std::find(seen.begin(), seen.begin() + nranges, slot) != seen.begin() + nranges) continue;
+        seen[nranges] = slot;
+        ranges[nranges++] = {table_[slot].begin, table_[slot].end};
+      }
+    }
+  }
+  // Cells adjacent in the order read as one range.
+  std::sort(ranges.begin(), ranges.begin() + nranges);
+  int merged = 0;
+  for (int r = 0; r < nranges; ++r) {
+    if (merged > 0 && ranges[merged - 1][1] == ranges[r][0]) ranges[merged - 1][1] = ranges[r][1];
+    else ranges[merged++] = ranges[r];
+  }
+  return merged;
+}
+
 std::size_t HashGrid::Bytes() const {
-  std::size_t bytes = keys_.capacity() * 8 + sorted_x_.capacity() * 12 + order_.capacity() * 4 +
+  std::size_t bytes = keys_.capacity() * 8 + (sx_.capacity() + sy_.capacity() + sz_.capacity()) * 4 +
+                      rank_.capacity() * 4 + order_.capacity() * 4 +
                       table_.capacity() * sizeof(Slot) + begin_.capacity() * 4 +
-                      count_.capacity() * 2;
+                      count_.capacity() * 2 + cell_.capacity() * sizeof(cell_[0]) +
+                      (cell_start_.capacity() + scatter_.capacity()) * 4;
   for (const auto& b : blocks16_) bytes += b.capacity() * 2;
   for (const auto& b : blocks32_) bytes += b.capacity() * 4;
   return bytes;

@@ -87,15 +87,27 @@ class HashGrid {
     return d;
   }
   double H() const { return h_; }
+  /// @brief Whether the open-axes filter may use AVX2 where the CPU has it (default true; tests
+  /// turn it off to check the portable filter).
+  void SetVectorFilter(bool on) { vector_filter_ = on; }
   std::size_t Bytes() const;
   std::size_t PairCount() const;
 
  private:
   static constexpr int kBlockShift = 7;  // 128 particles per neighbour-list block
+  static constexpr int kDenseSplit = 4;  // the dense path's columns per cell along x
   std::array<std::int64_t, 3> CellOf(const Eigen::Vector3d& x) const;
   std::uint64_t KeyOf(std::array<std::int64_t, 3> c) const;
   std::int64_t FindCell(std::uint64_t key) const;
   void Gather(const std::vector<Eigen::Vector3d>& x);
+  /// @brief Counting sort on a dense array of the particles' box of cells, then the lists; false
+  /// (nothing done) when the box holds too many empty cells.
+  bool BuildDense(const std::vector<Eigen::Vector3d>& x);
+  /// @brief The neighbour lists, from each particle's cell and the candidate ranges around a cell.
+  template <class CellFn, class RangesFn>
+  void FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of, RangesFn&& ranges_of);
+  /// @brief The sorted-order ranges of the occupied cells around cell c, merged where adjacent.
+  int NeighborRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) const;
 
   Vec3 origin_;
   Eigen::Vector3d length_;
@@ -103,11 +115,17 @@ class HashGrid {
   std::array<std::int64_t, 3> cells_{};
   std::array<bool, 3> periodic_{};
   bool any_periodic_ = false;
+  bool vector_filter_ = true;
   double h_;
 
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
-  std::vector<Eigen::Vector3f> sorted_x_;  // positions in cell order
+  std::vector<float> sx_, sy_, sz_;  // positions in cell order
+  std::vector<std::uint32_t> rank_;  // per particle, its place in cell order
+  // The dense path: each particle's cell, the box of cells, each cell's first sorted place.
+  std::vector<std::array<std::int32_t, 3>> cell_;
+  std::array<std::int64_t, 3> box_min_{}, box_cells_{};
+  std::vector<std::uint32_t> cell_start_, scatter_;
   struct Slot {
     std::uint64_t key;
     std::uint32_t begin, end;

@@ -44,6 +44,30 @@ TEST(HashGrid, MatchesBruteForceOnOpenAxes) {
   ExpectMatchesBruteForce(grid, x, h);
 }
 
+TEST(HashGrid, PortableFilterMatchesBruteForce) {
+  const double h = 0.002;
+  const Vec3 lo(0, 0, 0), hi(0.02, 0.015, 0.01);
+  const auto x = RandomPoints(3000, lo, hi, 4);
+  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kWall, AxisBoundary::kOpen}, h);
+  grid.SetVectorFilter(false);
+  grid.Build(x);
+  ExpectMatchesBruteForce(grid, x, h);
+}
+
+TEST(HashGrid, SparseParticlesInAHugeDomainMatchBruteForce) {
+  // Two clusters at opposite corners of a metre cube: the box of cells between them is too big
+  // to hold densely, so the search goes through the hash table.
+  const double h = 0.002;
+  const Vec3 lo(0, 0, 0), hi(1, 1, 1);
+  auto x = RandomPoints(800, lo, Vec3(0.01, 0.01, 0.01), 5);
+  const auto far = RandomPoints(800, Vec3(0.99, 0.99, 0.99), hi, 6);
+  x.insert(x.end(), far.begin(), far.end());
+  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+  grid.Build(x);
+  ExpectMatchesBruteForce(grid, x, h);
+  EXPECT_GT(grid.PairCount(), 800u);
+}
+
 TEST(HashGrid, MatchesBruteForceWithPeriodicAxes) {
   const double h = 0.002;
   const Vec3 lo(-0.01, 0, 0), hi(0.0105, 0.01, 0.007);

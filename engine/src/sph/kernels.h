@@ -52,6 +52,8 @@ class KernelsMueller2003 {
     const double q = h_ - len;
     return spiky_grad_ * q * q / len;
   }
+  /// @brief The spiky gradient's constant −45/(πh⁶), for loops that evaluate it in float.
+  double SpikyGradConstant() const { return spiky_grad_; }
   /// @brief Viscosity kernel Laplacian, eq. (22) in [MCG03]: 45/(πh⁶)(h − r).
   double ViscLaplacian(double r2) const {
     if (r2 >= h2_) return 0.0;

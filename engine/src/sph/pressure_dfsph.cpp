@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 namespace bleedsim::detail {
 
@@ -24,67 +25,104 @@ Vector3d PressureDfsph::BoundaryGradient(const SimState& s, std::size_t i) const
   return g;
 }
 
-double PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
-  const auto& ps = s.ps;
-  double rate = 0.0;
-  for (const std::uint32_t j : s.grid.Neighbors(i)) {
-    const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-    rate += s.mass * (ps.v[i] - ps.v[j]).dot(s.kernels.SpikyGrad(r, r.squaredNorm()));
+float PressureDfsph::DensityRate(std::size_t i) const {
+  // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
+  const Eigen::Vector3f vi = vf_[i];
+  float rate = vi.dot(boundary_grad_[i]);
+  for (std::size_t k = offset_[i], e = offset_[i + 1]; k < e; ++k) {
+    rate += (vi - vf_[pair_j_[k]]).dot(pair_grad_[k]);
   }
-  return rate + ps.v[i].dot(boundary_grad_[i]);
+  return rate;
 }
 
 void PressureDfsph::Correct(SimState& s, double dt) {
   auto& ps = s.ps;
   ParallelFor("dfsph_correct", ps.Size(), [&](std::size_t i) {
     if (s.IsFrozen(i)) return;
-    Vector3d dv = k_[i] * boundary_grad_[i];
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
-      const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      dv += s.mass * (k_[i] + k_[j]) * s.kernels.SpikyGrad(r, r.squaredNorm());
+    const float ki = k_[i];
+    Eigen::Vector3f dv = ki * boundary_grad_[i];
+    for (std::size_t k = offset_[i], e = offset_[i + 1]; k < e; ++k) {
+      dv += (ki + k_[pair_j_[k]]) * pair_grad_[k];
     }
-    ps.v[i] -= dt * dv;
+    ps.v[i] -= dt * dv.cast<double>();
+    vf_[i] = ps.v[i].cast<float>();
   });
+}
+
+void PressureDfsph::CopyVelocities(const SimState& s) {
+  vf_.resize(s.ps.Size());
+  ParallelFor("dfsph_copy", s.ps.Size(), [&](std::size_t i) { vf_[i] = s.ps.v[i].cast<float>(); });
 }
 
 void PressureDfsph::Run(SimState& s) {
   auto& ps = s.ps;
   const std::size_t n = ps.Size();
-  // The factors, from this step's neighbours and densities.
+  // Each pair's m∇W_ij once a step (the solvers' iterations reuse it), the factors, and with them
+  // the density rates that start the divergence-free solve.
+  offset_.resize(n + 1);
+  offset_[0] = 0;
+  for (std::size_t i = 0; i < n; ++i) offset_[i + 1] = offset_[i] + s.grid.Neighbors(i).size();
+  pair_j_.resize(offset_[n]);
+  pair_grad_.resize(offset_[n]);
   denominator_.resize(n);
   boundary_grad_.resize(n);
-  k_.assign(n, 0.0);
-  ParallelFor("dfsph_factor", n, [&](std::size_t i) {
-    boundary_grad_[i] = BoundaryGradient(s, i);
-    Vector3d sum = boundary_grad_[i];
-    double squares = 0.0;
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
-      const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      const Vector3d g = s.mass * s.kernels.SpikyGrad(r, r.squaredNorm());
-      sum += g;
-      squares += g.squaredNorm();
-    }
-    denominator_[i] = std::max(sum.squaredNorm() + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
-    ps.p[i] = 0.0f;
-  });
-  // Divergence-free solver on the velocities the last step left (Bender & Koschier alg. 2).
-  if (s.dt <= 0) return;
+  k_.assign(n, 0.0f);
+  CopyVelocities(s);
   const double dt = s.dt;
+  const auto h = static_cast<float>(s.h), h2 = h * h;
+  const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
+  const double rate_sum = ParallelReduce(
+      "dfsph_factor", n, 0.0,
+      [&](std::size_t i) {
+        boundary_grad_[i] = BoundaryGradient(s, i).cast<float>();
+        // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
+        const Eigen::Vector3f vi = vf_[i];
+        std::size_t k = offset_[i];
+        Eigen::Vector3f sum = boundary_grad_[i];
+        float squares = 0.0f, rate = vi.dot(boundary_grad_[i]);
+        for (const std::uint32_t j : s.grid.Neighbors(i)) {
+          const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
+          const float r2 = r.squaredNorm();
+          Eigen::Vector3f g = Eigen::Vector3f::Zero();
+          if (r2 < h2 && r2 > 0.0f) {
+            const float len = std::sqrt(r2);
+            g = (grad_scale * (h - len) * (h - len) / len) * r;
+          }
+          pair_j_[k] = j;
+          pair_grad_[k++] = g;
+          sum += g;
+          squares += g.squaredNorm();
+          rate += (vi - vf_[j]).dot(g);
+        }
+        denominator_[i] = std::max(double(sum.squaredNorm()) + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
+        ps.p[i] = 0.0f;
+        if (dt <= 0 || s.IsFrozen(i)) return 0.0;
+        const double positive = std::max(0.0f, rate);
+        k_[i] = static_cast<float>(positive / (dt * denominator_[i]));
+        return positive;
+      },
+      [](double a, double b) { return a + b; });
+  // Divergence-free solver on the velocities the last step left (Bender & Koschier alg. 2).
+  if (dt <= 0) return;
+  const double count = std::max<double>(1.0, static_cast<double>(n));
+  double mean_rate = rate_sum / count;
   int iterations = 0;
   for (; iterations < max_iterations_; ++iterations) {
-    const double mean_rate = ParallelReduce(
-        "dfsph_divergence", n, 0.0,
-        [&](std::size_t i) {
-          if (s.IsFrozen(i)) {
-            k_[i] = 0.0;
-            return 0.0;
-          }
-          const double rate = std::max(0.0, DensityRate(s, i));
-          k_[i] = rate / (dt * denominator_[i]);
-          return rate;
-        },
-        [](double a, double b) { return a + b; }) / std::max<double>(1.0, static_cast<double>(n));
-    if (mean_rate * dt / s.rho0 < target_ && iterations > 0) break;
+    if (iterations > 0) {
+      mean_rate = ParallelReduce(
+          "dfsph_divergence", n, 0.0,
+          [&](std::size_t i) {
+            if (s.IsFrozen(i)) {
+              k_[i] = 0.0f;
+              return 0.0;
+            }
+            const double rate = std::max(0.0f, DensityRate(i));
+            k_[i] = static_cast<float>(rate / (dt * denominator_[i]));
+            return rate;
+          },
+          [](double a, double b) { return a + b; }) / count;
+      if (mean_rate * dt / s.rho0 < target_) break;
+    }
     Correct(s, dt);
   }
   s.pressure_iterations = std::max(s.pressure_iterations, iterations);
@@ -94,6 +132,7 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
   auto& ps = s.ps;
   const std::size_t n = ps.Size();
   const auto t0 = std::chrono::steady_clock::now();
+  CopyVelocities(s);  // integration and viscosity changed them
   int iterations = 0;
   double error = 0.0;
   for (; iterations < max_iterations_; ++iterations) {
@@ -101,12 +140,13 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
         "dfsph_density", n, 0.0,
         [&](std::size_t i) {
           if (s.IsFrozen(i)) {
-            k_[i] = 0.0;
+            k_[i] = 0.0f;
             return 0.0;
           }
-          const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(s, i) - s.rho0);
-          k_[i] = excess / (dt * dt * denominator_[i]);
-          ps.p[i] = static_cast<float>(k_[i] * ps.rho[i] * ps.rho[i]);  // p = κρ, κ = K·ρ
+          const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(i) - s.rho0);
+          const double k = excess / (dt * dt * denominator_[i]);
+          k_[i] = static_cast<float>(k);
+          ps.p[i] = static_cast<float>(k * ps.rho[i] * ps.rho[i]);  // p = κρ, κ = K·ρ
           return excess;
         },
         [](double a, double b) { return a + b; }) / std::max<double>(1.0, static_cast<double>(n)) / s.rho0;

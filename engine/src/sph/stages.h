@@ -61,12 +61,18 @@ class PressureDfsph final : public Stage {
 
  private:
   Eigen::Vector3d BoundaryGradient(const SimState& s, std::size_t i) const;
-  double DensityRate(const SimState& s, std::size_t i) const;
+  /// @brief Dρ_i/Dt = Σ_j m(v_i − v_j)·∇W_ij + the walls' share, from the float velocities.
+  float DensityRate(std::size_t i) const;
   void Correct(SimState& s, double dt);
+  void CopyVelocities(const SimState& s);
   double target_;
   int max_iterations_;
-  std::vector<double> denominator_, k_;
-  std::vector<Eigen::Vector3d> boundary_grad_;
+  std::vector<double> denominator_;
+  std::vector<float> k_;
+  std::vector<Eigen::Vector3f> boundary_grad_, vf_;
+  std::vector<std::size_t> offset_;        // per particle, its first pair
+  std::vector<std::uint32_t> pair_j_;
+  std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij
 };
 
 /// @brief Explicit viscosity of [UOF] eq. (4) with per-particle μ, symmetrised.
