@@ -357,7 +357,8 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
     box_cells_[a] = box[a + 3] - box[a] + 1;
   }
   const std::size_t cells = static_cast<std::size_t>(box_cells_[0] * box_cells_[1] * box_cells_[2]);
-  if (cells > kDenseSplit * (8 * n + 65536)) return false;
+  // The array costs a pass over every cell each build: keep it within a few cells a particle.
+  if (cells > kDenseSplit * 8 * n) return false;
   // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
   // range. Stable, so the order is deterministic.
   keys_.resize(n);
