@@ -12,7 +12,10 @@
 namespace bleedsim::detail {
 
 std::vector<std::string> StageNamesFor(const Scene& scene) {
-  std::vector<std::string> names = {"neighbors", "density", "pressure"};
+  // DFSPH computes the density in its own first pass over the pairs.
+  std::vector<std::string> names = {"neighbors"};
+  if (scene.fluid.pressure != "dfsph") names.push_back("density");
+  names.push_back("pressure");
   if (scene.fluid.viscosity > 0 || scene.hardening.enabled) names.push_back("viscosity");
   if (scene.fluid.surface_tension > 0) names.push_back("surface_tension");
   if (scene.adsorption.enabled && scene.skin.enabled) names.push_back("adsorption");

@@ -17,14 +17,6 @@ namespace bleedsim::detail {
 
 using Eigen::Vector3d;
 
-Vector3d PressureDfsph::BoundaryGradient(const SimState& s, std::size_t i) const {
-  Vector3d g = Vector3d::Zero();
-  s.ForEachBoundary(i, [&](double d, const Vector3d& normal) {
-    g += s.wall->Get(WallTables::kSpikyGradNormal, d) * normal;
-  });
-  return g;
-}
-
 float PressureDfsph::DensityRate(std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
   const Eigen::Vector3f vi = vf_[i];
@@ -69,19 +61,31 @@ void PressureDfsph::Run(SimState& s) {
   k_.assign(n, 0.0f);
   CopyVelocities(s);
   const double dt = s.dt;
+  const double w0 = s.kernels.Poly6(0.0);
   const auto h = static_cast<float>(s.h), h2 = h * h;
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const double rate_sum = ParallelReduce(
       "dfsph_factor", n, 0.0,
       [&](std::size_t i) {
-        boundary_grad_[i] = BoundaryGradient(s, i).cast<float>();
+        // The density of MCG03 eq. (3) with the walls' share (DensityMueller2003, which this
+        // pass replaces), and the walls' gradient sum.
+        Vector3d boundary = Vector3d::Zero();
+        double rho = 0.0;
+        s.ForEachBoundary(i, [&](double d, const Vector3d& normal) {
+          boundary += s.wall->Get(WallTables::kSpikyGradNormal, d) * normal;
+          rho += s.wall->Get(WallTables::kDensity, d);
+        });
+        boundary_grad_[i] = boundary.cast<float>();
         // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
         const Eigen::Vector3f vi = vf_[i];
         std::size_t k = offset_[i];
         Eigen::Vector3f sum = boundary_grad_[i];
         float squares = 0.0f, rate = vi.dot(boundary_grad_[i]);
+        double kernel_sum = w0;
         for (const std::uint32_t j : s.grid.Neighbors(i)) {
-          const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
+          const Vector3d rd = s.grid.Delta(ps.x[i], ps.x[j]);
+          kernel_sum += s.kernels.Poly6(rd.squaredNorm());
+          const Eigen::Vector3f r = rd.cast<float>();
           const float r2 = r.squaredNorm();
           Eigen::Vector3f g = Eigen::Vector3f::Zero();
           if (r2 < h2 && r2 > 0.0f) {
@@ -94,6 +98,7 @@ void PressureDfsph::Run(SimState& s) {
           squares += g.squaredNorm();
           rate += (vi - vf_[j]).dot(g);
         }
+        ps.rho[i] = static_cast<float>(s.mass * kernel_sum + rho);
         denominator_[i] = std::max(double(sum.squaredNorm()) + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
         ps.p[i] = 0.0f;
         if (dt <= 0 || s.IsFrozen(i)) return 0.0;

@@ -48,8 +48,9 @@ class PressureTait final : public Stage {
   std::vector<float> p_over_rho2_;
 };
 
-/// @brief Divergence-free SPH [Bender & Koschier 2017]: Run() computes the factors and runs the
-/// divergence-free solver; Integrate calls SolveDensity() once dt is known (its seconds are booked
+/// @brief Divergence-free SPH [Bender & Koschier 2017]: Run() computes the density (in the same
+/// pass over the pairs as the factors: scenes with dfsph have no density stage) and the factors,
+/// and runs the divergence-free solver; Integrate calls SolveDensity() once dt is known (its seconds are booked
 /// to this stage). Steps are then CFL-limited by the flow speed, not a sound speed.
 class PressureDfsph final : public Stage {
  public:
@@ -60,7 +61,6 @@ class PressureDfsph final : public Stage {
   void SolveDensity(SimState& s, double dt);
 
  private:
-  Eigen::Vector3d BoundaryGradient(const SimState& s, std::size_t i) const;
   /// @brief Dρ_i/Dt = Σ_j m(v_i − v_j)·∇W_ij + the walls' share, from the float velocities.
   float DensityRate(std::size_t i) const;
   void Correct(SimState& s, double dt);
