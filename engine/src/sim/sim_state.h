@@ -49,6 +49,24 @@ struct SimState {
   int pressure_iterations = 0;           // most DFSPH iterations of a solve in this frame
   double pressure_seconds = 0.0;         // DFSPH density solve time (inside integrate), s
 
+  // |x_i − x_j| of every pair (at most h) in the order of the grid's lists, particle i's from
+  // pair_offset[i]; valid in the step pair_length_step only. The pressure stage fills it (DFSPH
+  // always, the equations of state where want_pair_length) and the explicit viscosity reads it.
+  std::vector<std::size_t> pair_offset;
+  std::vector<float> pair_length;
+  long pair_length_step = -1;
+  bool want_pair_length = false;
+
+  /// @brief Sizes pair_offset (and pair_length) for this step's lists and marks them current.
+  void PreparePairLengths() {
+    const std::size_t n = ps.Size();
+    pair_offset.resize(n + 1);
+    pair_offset[0] = 0;
+    for (std::size_t i = 0; i < n; ++i) pair_offset[i + 1] = pair_offset[i] + grid.Neighbors(i).size();
+    pair_length.resize(pair_offset[n]);
+    pair_length_step = step;
+  }
+
   std::size_t emitted = 0;
   std::size_t removed = 0;
   double bled_volume = 0.0;

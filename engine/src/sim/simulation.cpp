@@ -202,9 +202,12 @@ void Simulation::AssembleStages() {
     if (name == "integrate") impl_->integrate_index = static_cast<int>(stages_.size()) - 1;
   }
   impl_->stage_seconds.assign(stages_.size(), 0.0);
+  s.want_pair_length = false;
   if (impl_->viscosity_index >= 0) {
     if (auto* implicit = dynamic_cast<detail::ViscosityWeiler2018*>(stages_[impl_->viscosity_index].get())) {
       impl_->integrate->SetImplicitViscosity(implicit);
+    } else {
+      s.want_pair_length = true;  // the explicit viscosity reads the pressure stage's distances
     }
   }
   for (std::size_t k = 0; k < stages_.size(); ++k) {

@@ -27,19 +27,27 @@ void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_ove
   });
   const double av = alpha * s.sound_speed * s.spacing;
   const double eps2 = 0.01 * s.spacing * s.spacing;
+  const bool lengths = s.want_pair_length;
+  if (lengths) s.PreparePairLengths();
+  const double h = s.h, spiky = s.kernels.SpikyGradConstant();
   ParallelFor("pressure_force", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;
+    if (s.IsFrozen(i)) return;  // (the viscosity skips it too)
     const double pi_rho2 = p_over_rho2[i];
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+    std::size_t k = lengths ? s.pair_offset[i] : 0;
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const double r2 = r.squaredNorm();
+      const double len = std::min(h, std::sqrt(r2));
+      // The distance, for the explicit viscosity that follows.
+      if (lengths) s.pair_length[k++] = static_cast<float>(len);
       double pair = pi_rho2 + p_over_rho2[j];
       // Artificial viscosity of approaching pairs, Monaghan 1992 eq. (4.1), as in Becker &
       // Teschner 2007 eq. (10): it damps the acoustic noise that blood's small viscosity cannot.
       const double vr = (ps.v[i] - ps.v[j]).dot(r);
       if (vr < 0.0 && av > 0.0) pair += av * (-vr) / (0.5 * (ps.rho[i] + ps.rho[j]) * (r2 + eps2));
-      acc -= s.mass * pair * s.kernels.SpikyGrad(r, r2);
+      // Spiky gradient of MCG03 eq. (21), −45/(πh⁶)(h − |r|)² r/|r|, on the distance just taken.
+      if (len > 0.0) acc -= (s.mass * pair * spiky * (h - len) * (h - len) / len) * r;
     }
     // The boundaries' virtual lattice carries the particle's pressure plus the hydrostatic
     // pressure of its depth below it, p_b = p_i + ρ_i (−g·n)(d + d_b) (the wall pressure of

@@ -17,11 +17,11 @@ namespace bleedsim::detail {
 
 using Eigen::Vector3d;
 
-float PressureDfsph::DensityRate(std::size_t i) const {
+float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
   const Eigen::Vector3f vi = vf_[i];
   float rate = vi.dot(boundary_grad_[i]);
-  for (std::size_t k = offset_[i], e = offset_[i + 1]; k < e; ++k) {
+  for (std::size_t k = s.pair_offset[i], e = s.pair_offset[i + 1]; k < e; ++k) {
     rate += (vi - vf_[pair_j_[k]]).dot(pair_grad_[k]);
   }
   return rate;
@@ -33,7 +33,7 @@ void PressureDfsph::Correct(SimState& s, double dt) {
     if (s.IsFrozen(i)) return;
     const float ki = k_[i];
     Eigen::Vector3f dv = ki * boundary_grad_[i];
-    for (std::size_t k = offset_[i], e = offset_[i + 1]; k < e; ++k) {
+    for (std::size_t k = s.pair_offset[i], e = s.pair_offset[i + 1]; k < e; ++k) {
       dv += (ki + k_[pair_j_[k]]) * pair_grad_[k];
     }
     ps.v[i] -= dt * dv.cast<double>();
@@ -51,11 +51,9 @@ void PressureDfsph::Run(SimState& s) {
   const std::size_t n = ps.Size();
   // Each pair's m∇W_ij once a step (the solvers' iterations reuse it), the factors, and with them
   // the density rates that start the divergence-free solve.
-  offset_.resize(n + 1);
-  offset_[0] = 0;
-  for (std::size_t i = 0; i < n; ++i) offset_[i + 1] = offset_[i] + s.grid.Neighbors(i).size();
-  pair_j_.resize(offset_[n]);
-  pair_grad_.resize(offset_[n]);
+  s.PreparePairLengths();
+  pair_j_.resize(s.pair_offset[n]);
+  pair_grad_.resize(s.pair_offset[n]);
   denominator_.resize(n);
   boundary_grad_.resize(n);
   k_.assign(n, 0.0f);
@@ -78,7 +76,7 @@ void PressureDfsph::Run(SimState& s) {
         boundary_grad_[i] = boundary.cast<float>();
         // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
         const Eigen::Vector3f vi = vf_[i];
-        std::size_t k = offset_[i];
+        std::size_t k = s.pair_offset[i];
         Eigen::Vector3f sum = boundary_grad_[i];
         float squares = 0.0f, rate = vi.dot(boundary_grad_[i]);
         double kernel_sum = w0;
@@ -91,6 +89,9 @@ void PressureDfsph::Run(SimState& s) {
           if (r2 < h2 && r2 > 0.0f) {
             const float len = std::sqrt(r2);
             g = (grad_scale * (h - len) * (h - len) / len) * r;
+            s.pair_length[k] = len;
+          } else {
+            s.pair_length[k] = r2 > 0.0f ? h : 0.0f;  // beyond the support: no pair term
           }
           pair_j_[k] = j;
           pair_grad_[k++] = g;
@@ -121,7 +122,7 @@ void PressureDfsph::Run(SimState& s) {
               k_[i] = 0.0f;
               return 0.0;
             }
-            const double rate = std::max(0.0f, DensityRate(i));
+            const double rate = std::max(0.0f, DensityRate(s, i));
             k_[i] = static_cast<float>(rate / (dt * denominator_[i]));
             return rate;
           },
@@ -148,7 +149,7 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
             k_[i] = 0.0f;
             return 0.0;
           }
-          const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(i) - s.rho0);
+          const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(s, i) - s.rho0);
           const double k = excess / (dt * dt * denominator_[i]);
           k_[i] = static_cast<float>(k);
           ps.p[i] = static_cast<float>(k * ps.rho[i] * ps.rho[i]);  // p = κρ, κ = K·ρ

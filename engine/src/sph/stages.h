@@ -62,7 +62,7 @@ class PressureDfsph final : public Stage {
 
  private:
   /// @brief Dρ_i/Dt = Σ_j m(v_i − v_j)·∇W_ij + the walls' share, from the float velocities.
-  float DensityRate(std::size_t i) const;
+  float DensityRate(const SimState& s, std::size_t i) const;
   void Correct(SimState& s, double dt);
   void CopyVelocities(const SimState& s);
   double target_;
@@ -70,8 +70,7 @@ class PressureDfsph final : public Stage {
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_, vf_;
-  std::vector<std::size_t> offset_;        // per particle, its first pair
-  std::vector<std::uint32_t> pair_j_;
+  std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]
   std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij
 };
 

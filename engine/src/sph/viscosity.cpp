@@ -23,15 +23,26 @@ void ViscosityUeda::Run(SimState& s) {
     // Explicit viscous limit, dt ≤ 0.125 Δx² ρ0 / μ.
     s.stage_dt_limit = std::min(s.stage_dt_limit, 0.125 * s.spacing * s.spacing * s.rho0 / mu_max);
   }
+  const bool lengths = s.pair_length_step == s.step;
+  const double lap_scale = s.kernels.ViscLaplacian(0.0) / s.h;  // 45/(πh⁶)
   ParallelFor("viscosity", n, [&](std::size_t i) {
     if (s.IsFrozen(i)) return;
     const double mu_i = ps.mu[i];
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
-      const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + ps.mu[j]);
-      acc += (mu_ij * s.mass / ps.rho[j] * s.kernels.ViscLaplacian(r.squaredNorm())) *
-             (ps.v[j] - ps.v[i]);
+    if (lengths) {
+      // The pairs' distances as the pressure stage left them: ∇²W = 45/(πh⁶)(h − |r|).
+      std::size_t k = s.pair_offset[i];
+      for (const std::uint32_t j : s.grid.Neighbors(i)) {
+        const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + ps.mu[j]);
+        acc += (mu_ij * s.mass / ps.rho[j] * lap_scale * (s.h - s.pair_length[k++])) * (ps.v[j] - ps.v[i]);
+      }
+    } else {
+      for (const std::uint32_t j : s.grid.Neighbors(i)) {
+        const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
+        const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + ps.mu[j]);
+        acc += (mu_ij * s.mass / ps.rho[j] * s.kernels.ViscLaplacian(r.squaredNorm())) *
+               (ps.v[j] - ps.v[i]);
+      }
     }
     s.ForEachMovingBoundary(i, [&](double d, const Eigen::Vector3d&, const Eigen::Vector3d& v_wall) {
       acc -= mu_i * s.wall->Get(WallTables::kViscNoSlip, d) * (ps.v[i] - v_wall);
