@@ -47,6 +47,7 @@ if(BLEEDSIM_BUILD_TESTS)
     src/sim/simulation_test.cpp
     src/skin/skin_test.cpp
     src/sph/physics_test.cpp
+    src/sph/pressure_dfsph_test.cpp
     src/surface/surface_test.cpp
     src/wounds/wound_test.cpp
   )

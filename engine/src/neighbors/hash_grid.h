@@ -47,6 +47,13 @@ class NeighborSpan {
   Iterator begin() const { return {p16_, p32_}; }
   Iterator end() const { return {p16_ ? p16_ + n_ : nullptr, p32_ ? p32_ + n_ : nullptr}; }
   std::size_t size() const { return n_; }
+  /// @brief Calls fn(indices) with the raw index array (const uint16_t* or const uint32_t*), so
+  /// that a hot loop indexes it directly instead of testing the width at every step.
+  template <class Fn>
+  void Visit(Fn&& fn) const {
+    if (p16_) fn(p16_);
+    else fn(p32_);
+  }
 
  private:
   const std::uint16_t* p16_;
@@ -87,6 +94,7 @@ class HashGrid {
     return d;
   }
   double H() const { return h_; }
+  bool AnyPeriodic() const { return any_periodic_; }
   /// @brief Whether the open-axes filter may use AVX2 where the CPU has it (default true; tests
   /// turn it off to check the portable filter).
   void SetVectorFilter(bool on) { vector_filter_ = on; }

@@ -9,6 +9,10 @@
 
 #include "core/parallel.h"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,6 +20,104 @@
 namespace bleedsim::detail {
 
 using Eigen::Vector3d;
+
+namespace {
+
+// What the factor pass sums over a particle's pairs.
+struct FactorSums {
+  Eigen::Vector3f grad = Eigen::Vector3f::Zero();  // Σ m∇W_ij
+  float squares = 0.0f;                            // Σ |m∇W_ij|²
+  float rate = 0.0f;                               // Σ (v_i − v_j)·m∇W_ij
+  double kernel = 0.0;                             // Σ (h² − r²)³ (poly6 without its constant)
+};
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define BLEEDSIM_AVX2_FACTOR 1
+
+bool UseAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+
+__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* j) {
+  return _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(j)));
+}
+__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint32_t* j) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j));
+}
+
+__attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
+  const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+}
+
+// The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
+// first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
+// double and rounded, as in the scalar loop; the kernel sums are in float lanes.
+template <class Index>
+__attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
+    const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
+    const Eigen::Vector3f& vi, float h, float h2, float grad_scale, std::uint32_t* out_j,
+    Eigen::Vector3f* out_g, float* out_len, FactorSums& acc) {
+  const std::size_t m8 = m & ~std::size_t{7};
+  if (m8 == 0) return 0;
+  const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
+  // The masked gathers (all lanes on), whose pass-through lanes are defined.
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256d zero_pd = _mm256_setzero_pd();
+  const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  const __m256d all_pd = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
+  __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
+  alignas(32) float gx[8], gy[8], gz[8];
+  for (std::size_t c = 0; c < m8; c += 8) {
+    const __m256i idx = LoadIndices(j + c);
+    const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
+    __m256 r[3], vj[3];
+    for (int a = 0; a < 3; ++a) {
+      const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
+      const __m256d xa = _mm256_set1_pd(xi[a]);
+      const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero_pd, x, _mm256_castsi256_si128(ia), all_pd, 8));
+      const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero_pd, x, _mm256_extracti128_si256(ia, 1), all_pd, 8));
+      r[a] = _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
+      vj[a] = _mm256_mask_i32gather_ps(zero, vf, ia, all_ps, 4);
+    }
+    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
+                                    _mm256_mul_ps(r[2], r[2]));
+    const __m256 inside = _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ);
+    const __m256 valid = _mm256_and_ps(inside, _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
+    const __m256 len = _mm256_sqrt_ps(r2);
+    const __m256 q = _mm256_sub_ps(vh, len);
+    const __m256 f = _mm256_and_ps(valid, _mm256_div_ps(_mm256_mul_ps(vscale, _mm256_mul_ps(q, q)), len));
+    const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
+    // Beyond the support (float rounding at h) the pair has no term: its length reads h.
+    _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + c), idx);
+    _mm256_store_ps(gx, g0);
+    _mm256_store_ps(gy, g1);
+    _mm256_store_ps(gz, g2);
+    for (int l = 0; l < 8; ++l) out_g[c + l] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+    sgx = _mm256_add_ps(sgx, g0);
+    sgy = _mm256_add_ps(sgy, g1);
+    sgz = _mm256_add_ps(sgz, g2);
+    ssq = _mm256_add_ps(ssq, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(g0, g0), _mm256_mul_ps(g1, g1)),
+                                           _mm256_mul_ps(g2, g2)));
+    srate = _mm256_add_ps(srate, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(vix, vj[0]), g0),
+                                                             _mm256_mul_ps(_mm256_sub_ps(viy, vj[1]), g1)),
+                                               _mm256_mul_ps(_mm256_sub_ps(viz, vj[2]), g2)));
+    const __m256 w = _mm256_and_ps(inside, _mm256_sub_ps(vh2, r2));
+    skernel = _mm256_add_ps(skernel, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
+  }
+  acc.grad += Eigen::Vector3f(HorizontalSum(sgx), HorizontalSum(sgy), HorizontalSum(sgz));
+  acc.squares += HorizontalSum(ssq);
+  acc.rate += HorizontalSum(srate);
+  acc.kernel += HorizontalSum(skernel);
+  return m8;
+}
+#endif
+
+}  // namespace
 
 float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
@@ -59,8 +161,11 @@ void PressureDfsph::Run(SimState& s) {
   k_.assign(n, 0.0f);
   CopyVelocities(s);
   const double dt = s.dt;
-  const double w0 = s.kernels.Poly6(0.0);
+  const double w0 = s.kernels.Poly6(0.0), poly6 = w0 / std::pow(s.h, 6);  // 315/(64πh⁹)
   const auto h = static_cast<float>(s.h), h2 = h * h;
+#ifdef BLEEDSIM_AVX2_FACTOR
+  const bool vector = vector_kernels_ && !s.grid.AnyPeriodic() && UseAvx2();
+#endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const double rate_sum = ParallelReduce(
       "dfsph_factor", n, 0.0,
@@ -76,29 +181,44 @@ void PressureDfsph::Run(SimState& s) {
         boundary_grad_[i] = boundary.cast<float>();
         // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
         const Eigen::Vector3f vi = vf_[i];
-        std::size_t k = s.pair_offset[i];
-        Eigen::Vector3f sum = boundary_grad_[i];
-        float squares = 0.0f, rate = vi.dot(boundary_grad_[i]);
-        double kernel_sum = w0;
-        for (const std::uint32_t j : s.grid.Neighbors(i)) {
-          const Vector3d rd = s.grid.Delta(ps.x[i], ps.x[j]);
-          kernel_sum += s.kernels.Poly6(rd.squaredNorm());
-          const Eigen::Vector3f r = rd.cast<float>();
-          const float r2 = r.squaredNorm();
-          Eigen::Vector3f g = Eigen::Vector3f::Zero();
-          if (r2 < h2 && r2 > 0.0f) {
-            const float len = std::sqrt(r2);
-            g = (grad_scale * (h - len) * (h - len) / len) * r;
-            s.pair_length[k] = len;
-          } else {
-            s.pair_length[k] = r2 > 0.0f ? h : 0.0f;  // beyond the support: no pair term
+        const std::size_t k0 = s.pair_offset[i];
+        FactorSums acc;
+        acc.grad = boundary_grad_[i];
+        acc.rate = vi.dot(boundary_grad_[i]);
+        const auto nb = s.grid.Neighbors(i);
+        nb.Visit([&](const auto* j) {
+          std::size_t c = 0;
+#ifdef BLEEDSIM_AVX2_FACTOR
+          if (vector) {
+            c = FactorPairsAvx2(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale,
+                                pair_j_.data() + k0, pair_grad_.data() + k0, s.pair_length.data() + k0, acc);
           }
-          pair_j_[k] = j;
-          pair_grad_[k++] = g;
-          sum += g;
-          squares += g.squaredNorm();
-          rate += (vi - vf_[j]).dot(g);
-        }
+#endif
+          for (; c < nb.size(); ++c) {
+            const Vector3d rd = s.grid.Delta(ps.x[i], ps.x[j[c]]);
+            const Eigen::Vector3f r = rd.cast<float>();
+            const float r2 = r.squaredNorm();
+            Eigen::Vector3f g = Eigen::Vector3f::Zero();
+            float len = r2 > 0.0f ? h : 0.0f;  // beyond the support (rounding at h): no pair term
+            if (r2 < h2) {
+              const float w = h2 - r2;
+              acc.kernel += w * w * w;
+              if (r2 > 0.0f) {
+                len = std::sqrt(r2);
+                g = (grad_scale * (h - len) * (h - len) / len) * r;
+              }
+            }
+            s.pair_length[k0 + c] = len;
+            pair_j_[k0 + c] = j[c];
+            pair_grad_[k0 + c] = g;
+            acc.grad += g;
+            acc.squares += g.squaredNorm();
+            acc.rate += (vi - vf_[j[c]]).dot(g);
+          }
+        });
+        const Eigen::Vector3f sum = acc.grad;
+        const float squares = acc.squares, rate = acc.rate;
+        const double kernel_sum = w0 + poly6 * acc.kernel;
         ps.rho[i] = static_cast<float>(s.mass * kernel_sum + rho);
         denominator_[i] = std::max(double(sum.squaredNorm()) + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
         ps.p[i] = 0.0f;

@@ -59,6 +59,9 @@ class PressureDfsph final : public Stage {
   void Run(SimState& s) override;
   /// @brief Corrects ps.v (every other force applied) until ρ + dt·Dρ/Dt is within the target.
   void SolveDensity(SimState& s, double dt);
+  /// @brief Whether the factor pass may use AVX2 where the CPU has it (default true; tests turn
+  /// it off to compare with the portable loop).
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
 
  private:
   /// @brief Dρ_i/Dt = Σ_j m(v_i − v_j)·∇W_ij + the walls' share, from the float velocities.
@@ -67,6 +70,7 @@ class PressureDfsph final : public Stage {
   void CopyVelocities(const SimState& s);
   double target_;
   int max_iterations_;
+  bool vector_kernels_ = true;
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_, vf_;

@@ -1,0 +1,72 @@
+// DFSPH's factor pass: the AVX2 pair loop against the portable one, on a jittered, moving block
+// of water beside two walls.
+#include "sph/stages.h"
+
+#include <bleedsim/scene.h>
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace bleedsim::detail {
+namespace {
+
+// A 12³ block at spacing 0.05 m in a walled box, its corner against two walls, jittered by a
+// tenth of a spacing and moving at up to 1 m/s; the grid built, and a step of 2 ms to come.
+struct Block {
+  Scene scene = LoadScene(nlohmann::json{
+      {"fluid", {{"spacing", 0.05}, {"rest_density", 1000.0}}},
+      {"domain", {{"min", {0, 0, 0}}, {"max", {2, 2, 2}}, {"boundary", {"wall", "wall", "wall"}}}}});
+  SimState s{scene, 0.1};
+  Block() {
+    s.spacing = 0.05;
+    s.h = 0.1;
+    s.rho0 = 1000.0;
+    s.mass = LatticeMass(s.kernels, s.spacing, s.rho0);
+    s.any_wall = true;
+    s.wall.emplace(s.kernels, s.spacing, s.mass, s.rho0);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> jitter(-0.005, 0.005), speed(-1.0, 1.0);
+    for (int i = 0; i < 12; ++i) {
+      for (int j = 0; j < 12; ++j) {
+        for (int k = 0; k < 12; ++k) {
+          const std::size_t p = s.ps.Size();
+          s.ps.Resize(p + 1);
+          s.ps.id[p] = static_cast<std::uint32_t>(p);
+          s.ps.x[p] = Eigen::Vector3d(0.025 + 0.05 * i + jitter(rng), 0.025 + 0.05 * j + jitter(rng),
+                                      0.025 + 0.05 * k + jitter(rng));
+          s.ps.v[p] = Eigen::Vector3d(speed(rng), speed(rng), speed(rng));
+        }
+      }
+    }
+    s.dt = 0.002;
+    NeighborSearch().Run(s);
+  }
+};
+
+TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
+  Block vector, portable;
+  PressureDfsph a(0.0005, 100), b(0.0005, 100);
+  b.SetVectorKernels(false);
+  a.Run(vector.s);
+  b.Run(portable.s);
+  ASSERT_EQ(vector.s.pair_length.size(), portable.s.pair_length.size());
+  double rho_err = 0, v_err = 0, len_err = 0;
+  for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+    rho_err = std::max(rho_err, std::abs(double(vector.s.ps.rho[i]) - portable.s.ps.rho[i]) / 1000.0);
+    v_err = std::max(v_err, (vector.s.ps.v[i] - portable.s.ps.v[i]).norm());
+  }
+  for (std::size_t k = 0; k < vector.s.pair_length.size(); ++k) {
+    len_err = std::max(len_err, double(std::abs(vector.s.pair_length[k] - portable.s.pair_length[k])));
+  }
+  // The same sums in another order and in float lanes: within float rounding.
+  EXPECT_LT(rho_err, 1e-5);
+  EXPECT_LT(v_err, 1e-4);  // after the divergence-free solve, velocities of order 1 m/s
+  EXPECT_LT(len_err, 1e-6);
+  // And the block is dense where it should be: interior particles near ρ0.
+  const double rho_mid = vector.s.ps.rho[vector.s.ps.Size() / 2];
+  EXPECT_NEAR(rho_mid, 1000.0, 30.0);
+}
+
+}  // namespace
+}  // namespace bleedsim::detail
