@@ -201,7 +201,7 @@ void PressureDfsph::Run(SimState& s) {
             Eigen::Vector3f g = Eigen::Vector3f::Zero();
             float len = r2 > 0.0f ? h : 0.0f;  // beyond the support (rounding at h): no pair term
             if (r2 < h2) {
-              const float w = h2 - r2;
+              const double w = s.h * s.h - rd.squaredNorm();
               acc.kernel += w * w * w;
               if (r2 > 0.0f) {
                 len = std::sqrt(r2);

@@ -34,7 +34,9 @@ void ViscosityUeda::Run(SimState& s) {
       std::size_t k = s.pair_offset[i];
       for (const std::uint32_t j : s.grid.Neighbors(i)) {
         const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + ps.mu[j]);
-        acc += (mu_ij * s.mass / ps.rho[j] * lap_scale * (s.h - s.pair_length[k++])) * (ps.v[j] - ps.v[i]);
+        // (A length rounded to float can exceed h by its last bit: no negative Laplacian.)
+        const double reach = std::max(0.0, s.h - double(s.pair_length[k++]));
+        acc += (mu_ij * s.mass / ps.rho[j] * lap_scale * reach) * (ps.v[j] - ps.v[i]);
       }
     } else {
       for (const std::uint32_t j : s.grid.Neighbors(i)) {
