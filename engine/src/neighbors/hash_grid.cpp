@@ -134,7 +134,7 @@ void HashGrid::Sort(const std::vector<Eigen::Vector3d>& x) {
 namespace {
 
 // Appends to `out` the candidates [lo, hi) of sorted positions (sx, sy, sz) within h of xi, as
-// the particle indices order[k], skipping sorted position `self`. Two passes: distances into
+// the particle indices order[k], skipping particle `self`. Two passes: distances into
 // `d2` (vectorised), then a branch-free compaction, since most candidates fail, unpredictably.
 template <bool kPeriodic>
 std::uint32_t FilterRange(const float* __restrict sx, const float* __restrict sy, const float* __restrict sz,
@@ -157,10 +157,9 @@ std::uint32_t FilterRange(const float* __restrict sx, const float* __restrict sy
     d2[k] = dx * dx + dy * dy + dz * dz;
   }
   std::uint32_t cnt = 0;
-  const std::size_t skip = self - lo;  // wraps past m when self is outside the range
   for (std::size_t k = 0; k < m; ++k) {
     out[cnt] = order[k];
-    cnt += static_cast<std::uint32_t>((d2[k] < h2) & (k != skip));
+    cnt += static_cast<std::uint32_t>((d2[k] < h2) & (order[k] != self));
   }
   return cnt;
 }
@@ -192,7 +191,7 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
   sy += lo;
   sz += lo;
   order += lo;
-  const std::size_t skip = self - lo;  // wraps past m when self is outside the range
+  const __m256i me = _mm256_set1_epi32(static_cast<int>(self));
   const __m256 px = _mm256_set1_ps(xi.x()), py = _mm256_set1_ps(xi.y()), pz = _mm256_set1_ps(xi.z());
   const __m256 radius2 = _mm256_set1_ps(h2);
   std::uint32_t cnt = 0;
@@ -202,9 +201,10 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
     const __m256 dy = _mm256_sub_ps(py, _mm256_loadu_ps(sy + k));
     const __m256 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(sz + k));
     const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
-    auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(d2, radius2, _CMP_LT_OQ)));
-    if (skip - k < 8) mask &= ~(1u << (skip - k));
     const __m256i idx = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(order + k));
+    const __m256 near = _mm256_cmp_ps(d2, radius2, _CMP_LT_OQ);
+    const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, me), _mm256_set1_epi32(-1)));
+    const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
     const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
     cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
@@ -212,7 +212,7 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
   for (; k < m; ++k) {
     const float dx = xi.x() - sx[k], dy = xi.y() - sy[k], dz = xi.z() - sz[k];
     out[cnt] = order[k];
-    cnt += static_cast<std::uint32_t>((dx * dx + dy * dy + dz * dz < h2) & (k != skip));
+    cnt += static_cast<std::uint32_t>((dx * dx + dy * dy + dz * dz < h2) & (order[k] != self));
   }
   return cnt;
 }
@@ -236,18 +236,15 @@ void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
 template <class CellFn, class RangesFn>
 void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of, RangesFn&& ranges_of) {
   const std::size_t n = x.size();
-  // Candidates stream from a copy of the positions in cell order, one array per axis; each
-  // particle's sorted position, to skip itself.
+  // Candidates stream from a copy of the positions in cell order, one array per axis.
   sx_.resize(n);
   sy_.resize(n);
   sz_.resize(n);
-  rank_.resize(n);
   ParallelFor("grid_copy", n, [&](std::size_t k) {
     const Eigen::Vector3d& p = x[order_[k]];
     sx_[k] = static_cast<float>(p.x());
     sy_[k] = static_cast<float>(p.y());
     sz_[k] = static_cast<float>(p.z());
-    rank_[order_[k]] = static_cast<std::uint32_t>(k);
   });
   // Gather neighbour lists block by block; each block owns its storage, reused across builds.
   const std::size_t nblocks = (n + (1u << kBlockShift) - 1) >> kBlockShift;
@@ -296,17 +293,17 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of
         if (avx2) {
           for (int r = 0; r < nranges; ++r) {
             cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],
-                                   xi, h2, rank_[i], scratch.data() + cnt);
+                                   xi, h2, static_cast<std::uint32_t>(i), scratch.data() + cnt);
           }
         }
 #endif
         for (int r = 0; r < nranges && !avx2; ++r) {
           cnt += any_periodic_
                      ? FilterRange<true>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
-                                         ranges[r][1], xi, h2, rank_[i], periodic_.data(), length,
+                                         ranges[r][1], xi, h2, static_cast<std::uint32_t>(i), periodic_.data(), length,
                                          d2.data(), scratch.data() + cnt)
                      : FilterRange<false>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
-                                          ranges[r][1], xi, h2, rank_[i], periodic_.data(), length,
+                                          ranges[r][1], xi, h2, static_cast<std::uint32_t>(i), periodic_.data(), length,
                                           d2.data(), scratch.data() + cnt);
         }
         list.insert(list.end(), scratch.begin(), scratch.begin() + cnt);
@@ -335,16 +332,18 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
   auto column_of = [&](double px) {
     return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((px - origin_[0]) / column)), 0, max_column);
   };
+  auto cell_of = [&](const Eigen::Vector3d& p) {
+    auto c = CellOf(p);
+    c[0] = column_of(p.x());
+    return c;
+  };
   using Box = std::array<std::int64_t, 6>;
-  cell_.resize(n);
   const Box box = ParallelReduce(
       "grid_box", n,
       Box{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int64_t>::max(),
           std::numeric_limits<std::int64_t>::max(), -1, -1, -1},
       [&](std::size_t i) {
-        auto c = CellOf(x[i]);
-        c[0] = column_of(x[i].x());
-        cell_[i] = {static_cast<std::int32_t>(c[0]), static_cast<std::int32_t>(c[1]), static_cast<std::int32_t>(c[2])};
+        const auto c = cell_of(x[i]);
         return Box{c[0], c[1], c[2], c[0], c[1], c[2]};
       },
       [](Box a, const Box& b) {
@@ -362,21 +361,28 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
   // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
   // range. Stable, so the order is deterministic.
   keys_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto& c = cell_[i];
+  ParallelFor("grid_dense_keys", n, [&](std::size_t i) {
+    const auto c = cell_of(x[i]);
     keys_[i] = static_cast<std::uint64_t>(
         (c[0] - box_min_[0]) + box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])));
-  }
+  });
+  // Counts, their prefix sums as each cell's start, the particles placed with the starts as
+  // cursors (which leaves each at its cell's end, the next one's start), then shifted back.
   cell_start_.assign(cells + 1, 0);
   for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i] + 1];
   for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
   order_.resize(n);
-  scatter_.assign(cell_start_.begin(), cell_start_.end() - 1);
-  for (std::size_t i = 0; i < n; ++i) order_[scatter_[keys_[i]]++] = static_cast<std::uint32_t>(i);
+  for (std::size_t i = 0; i < n; ++i) order_[cell_start_[keys_[i]]++] = static_cast<std::uint32_t>(i);
+  for (std::size_t c = cells; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
+  cell_start_[0] = 0;
   table_.clear();  // the hash table is stale; FindCell is not used on this path
   // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.
   FillLists(
-      x, [&](std::size_t i) { return std::array<std::int64_t, 3>{column_of(x[i].x() - h_), cell_[i][1], cell_[i][2]}; },
+      x,
+      [&](std::size_t i) {
+        const auto c = CellOf(x[i]);
+        return std::array<std::int64_t, 3>{column_of(x[i].x() - h_), c[1], c[2]};
+      },
       [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
         const std::int64_t cy = c[1] - box_min_[1], cz = c[2] - box_min_[2];
         const std::int64_t x0 = std::max<std::int64_t>(c[0] - box_min_[0], 0);
@@ -441,10 +447,9 @@ int HashGrid::NeighborRanges(const std::array<std::int64_t, 3>& c,
 
 std::size_t HashGrid::Bytes() const {
   std::size_t bytes = keys_.capacity() * 8 + (sx_.capacity() + sy_.capacity() + sz_.capacity()) * 4 +
-                      rank_.capacity() * 4 + order_.capacity() * 4 +
+                      order_.capacity() * 4 +
                       table_.capacity() * sizeof(Slot) + begin_.capacity() * 4 +
-                      count_.capacity() * 2 + cell_.capacity() * sizeof(cell_[0]) +
-                      (cell_start_.capacity() + scatter_.capacity()) * 4;
+                      count_.capacity() * 2 + cell_start_.capacity() * 4;
   for (const auto& b : blocks16_) bytes += b.capacity() * 2;
   for (const auto& b : blocks32_) bytes += b.capacity() * 4;
   return bytes;

@@ -129,11 +129,9 @@ class HashGrid {
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
   std::vector<float> sx_, sy_, sz_;  // positions in cell order
-  std::vector<std::uint32_t> rank_;  // per particle, its place in cell order
-  // The dense path: each particle's cell, the box of cells, each cell's first sorted place.
-  std::vector<std::array<std::int32_t, 3>> cell_;
+  // The dense path: the box of cells, each cell's first sorted place (and the end, n).
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
-  std::vector<std::uint32_t> cell_start_, scatter_;
+  std::vector<std::uint32_t> cell_start_;
   struct Slot {
     std::uint64_t key;
     std::uint32_t begin, end;
