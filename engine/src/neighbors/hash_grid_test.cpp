@@ -36,22 +36,16 @@ void ExpectMatchesBruteForce(const HashGrid& grid, const std::vector<Eigen::Vect
 }
 
 TEST(HashGrid, MatchesBruteForceOnOpenAxes) {
+  // With the AVX2 filter where the CPU has it, and with the portable one.
   const double h = 0.002;
   const Vec3 lo(0, 0, 0), hi(0.02, 0.015, 0.01);
-  const auto x = RandomPoints(3000, lo, hi, 1);
-  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
-  grid.Build(x);
-  ExpectMatchesBruteForce(grid, x, h);
-}
-
-TEST(HashGrid, PortableFilterMatchesBruteForce) {
-  const double h = 0.002;
-  const Vec3 lo(0, 0, 0), hi(0.02, 0.015, 0.01);
-  const auto x = RandomPoints(3000, lo, hi, 4);
-  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kWall, AxisBoundary::kOpen}, h);
-  grid.SetVectorFilter(false);
-  grid.Build(x);
-  ExpectMatchesBruteForce(grid, x, h);
+  for (const bool vector : {true, false}) {
+    const auto x = RandomPoints(3000, lo, hi, vector ? 1 : 4);
+    HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kWall, AxisBoundary::kOpen}, h);
+    grid.SetVectorFilter(vector);
+    grid.Build(x);
+    ExpectMatchesBruteForce(grid, x, h);
+  }
 }
 
 TEST(HashGrid, SparseParticlesInAHugeDomainMatchBruteForce) {
