@@ -5,6 +5,10 @@
 // density ρ + dt·Dρ/Dt is within `target` of ρ0. Both use the factor α_i = ρ_i / (|Σ m∇W_ij|² +
 // Σ |m∇W_ij|²), here folded into K_i = κ_i/ρ_i. Only compression is corrected: the free surface
 // pulls nothing. The skin and walls enter through the virtual lattice's gradient sum.
+// One pass over the pairs a step takes the density (MCG03 eq. 3, with the walls' share), each
+// pair's m∇W_ij and distance (kept, in float, for the iterations and the explicit viscosity),
+// the factors and the first divergence rates; the iterations then run on a float copy of the
+// velocities.
 #include "sph/stages.h"
 
 #include "core/parallel.h"
