@@ -24,7 +24,8 @@ nlohmann::json DambreakJson(double radius) {
   const int n = coarse ? 19 : 39;
   const double x0 = coarse ? -1.90 : -1.925, y0 = coarse ? 0.10 : 0.075, z0 = coarse ? -0.45 : -0.475;
   const double side = n * dx;
-  // DFSPH stops at a mean density error of 0.05 %, SPlisHSPlasH's target in the comparison.
+  // With --set fluid.pressure="dfsph", DFSPH stops at a mean density error of 0.05 %, the target
+  // of the SPlisHSPlasH figures it is compared with.
   return {{"fluid", {{"spacing", dx}, {"rest_density", 1000.0}, {"viscosity", 10.0}, {"surface_tension", 0.0},
                      {"pressure_tolerance", 0.0005}}},
           {"blocks", {{{"min", {x0 - 0.5 * dx, y0 - 0.5 * dx, z0 - 0.5 * dx}},

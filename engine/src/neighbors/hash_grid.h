@@ -73,7 +73,8 @@ class HashGrid {
   void Build(const std::vector<Eigen::Vector3d>& x);
   /// @brief Sorts particles by cell only (MortonOrder() is then valid; Neighbors() is not).
   void Sort(const std::vector<Eigen::Vector3d>& x);
-  /// @brief Particle indices in Morton order of their cells (valid after Build() or Sort()).
+  /// @brief Particle indices in Morton order of their cells, valid after Sort() (after Build() it
+  /// is the lists' own cell order, Morton or, on the dense path, row-major).
   const std::vector<std::uint32_t>& MortonOrder() const { return order_; }
   /// @brief Neighbours of particle i within h, excluding i itself.
   NeighborSpan Neighbors(std::size_t i) const {

@@ -424,10 +424,14 @@ void Simulation::UpdateDerived() {
   SimState& s = *state_;
   const double dt = s.dt;
   s.dt = 0.0;
+  bool has_density = false;
+  for (const auto& stage : stages_) has_density |= std::string(stage->Name()) == "density";
   impl_->arena.execute([&] {
     for (auto& stage : stages_) {
       const std::string name = stage->Name();
       if (name == "neighbors" || name == "density" || name == "hardening") stage->Run(s);
+      // With DFSPH the pressure stage's first pass takes the density; here, the density alone.
+      if (name == "neighbors" && !has_density) detail::DensityMueller2003().Run(s);
     }
   });
   s.dt = dt;

@@ -70,33 +70,40 @@ TEST(Hardening, CurveRisesFromFreshToCongealed) {
 
 TEST(Hardening, SlabHasSurfaceOnTopSubsurfaceBelowAndInteriorAtTheSkin) {
   // A 12-layer slab on a plane, periodic sideways: an infinite film. Rows within one kernel
-  // radius (two spacings) of the top row are subsurface.
+  // radius (two spacings) of the top row are subsurface. With DFSPH, whose pressure pass takes
+  // the density, UpdateDerived computes it on its own.
   const double dx = 0.001;
-  json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},
-              {"hardening", json::object()},
-              {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
-                          {"boundary", {"periodic", "open", "periodic"}}}},
-              {"blocks", {{{"min", {-0.006, 0.0, -0.006}}, {"max", {0.006, 12 * dx, 0.006}}}}}};
-  Simulation sim(LoadScene(doc));
-  sim.UpdateDerived();
-  const auto& ps = sim.Particles();
-  int checked[3] = {0, 0, 0};
-  for (std::size_t i = 0; i < ps.Size(); ++i) {
-    const int row = static_cast<int>(std::floor(ps.x[i].y() / dx));  // 0 at the skin, 11 on top
-    if (row == 11) {
-      EXPECT_EQ(ps.layer[i], Layer::kSurface) << ps.x[i].transpose();
-      ++checked[0];
-    } else if (row == 10) {
-      EXPECT_EQ(ps.layer[i], Layer::kSubsurface) << ps.x[i].transpose();
-      ++checked[1];
-    } else if (row <= 8) {
-      EXPECT_EQ(ps.layer[i], Layer::kInterior) << ps.x[i].transpose();
-      ++checked[2];
+  for (const std::string pressure : {"tait", "dfsph"}) {
+    SCOPED_TRACE(pressure);
+    json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},
+                {"hardening", json::object()},
+                {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
+                            {"boundary", {"periodic", "open", "periodic"}}}},
+                {"blocks", {{{"min", {-0.006, 0.0, -0.006}}, {"max", {0.006, 12 * dx, 0.006}}}}}};
+    doc["fluid"]["pressure"] = pressure;
+    Simulation sim(LoadScene(doc));
+    sim.UpdateDerived();
+    const auto& ps = sim.Particles();
+    int checked[3] = {0, 0, 0};
+    for (std::size_t i = 0; i < ps.Size(); ++i) {
+      const int row = static_cast<int>(std::floor(ps.x[i].y() / dx));  // 0 at the skin, 11 on top
+      if (row == 11) {
+        EXPECT_EQ(ps.layer[i], Layer::kSurface) << ps.x[i].transpose();
+        // The density was computed: the top row has half a support of blood above it empty.
+        EXPECT_LT(ps.rho[i], 0.9 * sim.GetScene().fluid.rest_density);
+        ++checked[0];
+      } else if (row == 10) {
+        EXPECT_EQ(ps.layer[i], Layer::kSubsurface) << ps.x[i].transpose();
+        ++checked[1];
+      } else if (row <= 8) {
+        EXPECT_EQ(ps.layer[i], Layer::kInterior) << ps.x[i].transpose();
+        ++checked[2];
+      }
     }
+    EXPECT_EQ(checked[0], 144);
+    EXPECT_EQ(checked[1], 144);
+    EXPECT_EQ(checked[2], 9 * 144);
   }
-  EXPECT_EQ(checked[0], 144);
-  EXPECT_EQ(checked[1], 144);
-  EXPECT_EQ(checked[2], 9 * 144);
 }
 
 TEST(Hardening, SurfaceTimersRunFastestAndSetMu) {
