@@ -1,13 +1,15 @@
-// Neighbour search on a uniform grid (cell = support radius) with cells sorted along a Morton curve.
+// Neighbour search on a uniform grid (cell = support radius): a counting sort over a dense box of
+// cells where the particles are compact, else cells sorted along a Morton curve in a hash table.
 #include "neighbors/hash_grid.h"
 
+#include "core/cpu.h"
 #include "core/parallel.h"
 
 #include <bleedsim/errors.h>
 
 #include <tbb/parallel_sort.h>
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 #include <immintrin.h>
 #endif
 
@@ -164,8 +166,7 @@ std::uint32_t FilterRange(const float* __restrict sx, const float* __restrict sy
   return cnt;
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define BLEEDSIM_AVX2_FILTER 1
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // For each 8-bit mask, the set lanes first: the permutation that packs them to the left.
 struct LeftPack {
   std::array<std::array<std::int32_t, 8>, 256> lanes{};
@@ -216,11 +217,6 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
   }
   return cnt;
 }
-
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
-  return has;
-}
 #endif
 
 }  // namespace
@@ -255,8 +251,8 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of
   count_.resize(n);
   const auto h2 = static_cast<float>(h_ * h_);
   const Eigen::Vector3f length = length_.cast<float>();
-#ifdef BLEEDSIM_AVX2_FILTER
-  const bool avx2 = vector_filter_ && !any_periodic_ && HasAvx2();
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  const bool avx2 = vector_filter_ && !any_periodic_ && CpuHasAvx2();
 #else
   constexpr bool avx2 = false;
 #endif
@@ -289,7 +285,7 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of
         }
         const Eigen::Vector3f xi = x[i].cast<float>();
         std::uint32_t cnt = 0;
-#ifdef BLEEDSIM_AVX2_FILTER
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
         if (avx2) {
           for (int r = 0; r < nranges; ++r) {
             cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],

@@ -11,9 +11,10 @@
 // velocities.
 #include "sph/stages.h"
 
+#include "core/cpu.h"
 #include "core/parallel.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 #include <immintrin.h>
 #endif
 
@@ -35,14 +36,7 @@ struct FactorSums {
   double kernel = 0.0;                             // Σ (h² − r²)³ (poly6 without its constant)
 };
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define BLEEDSIM_AVX2_FACTOR 1
-
-bool UseAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has;
-}
-
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* j) {
   return _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(j)));
 }
@@ -167,8 +161,8 @@ void PressureDfsph::Run(SimState& s) {
   const double dt = s.dt;
   const double w0 = s.kernels.Poly6(0.0), poly6 = w0 / std::pow(s.h, 6);  // 315/(64πh⁹)
   const auto h = static_cast<float>(s.h), h2 = h * h;
-#ifdef BLEEDSIM_AVX2_FACTOR
-  const bool vector = vector_kernels_ && !s.grid.AnyPeriodic() && UseAvx2();
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  const bool vector = vector_kernels_ && !s.grid.AnyPeriodic() && CpuHasAvx2();
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const double rate_sum = ParallelReduce(
@@ -192,7 +186,7 @@ void PressureDfsph::Run(SimState& s) {
         const auto nb = s.grid.Neighbors(i);
         nb.Visit([&](const auto* j) {
           std::size_t c = 0;
-#ifdef BLEEDSIM_AVX2_FACTOR
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
             c = FactorPairsAvx2(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale,
                                 pair_j_.data() + k0, pair_grad_.data() + k0, s.pair_length.data() + k0, acc);
