@@ -408,6 +408,7 @@ Scene LoadScene(const json& doc, const std::string& base_dir) {
   s.time.duration = tm["duration"].get<double>();
   s.time.fps = tm["fps"].get<double>();
   s.time.cfl = tm["cfl"].get<double>();
+  s.time.cfl_relative = tm["cfl_speed"].get<std::string>() == "relative";
   s.time.max_dt = tm["max_dt"].get<double>();
   return s;
 }

@@ -53,15 +53,56 @@ void Integrate::Run(SimState& s) {
   struct Extremes {
     double v2 = 0, a2 = 0;
   };
+  const auto& dom = s.scene.domain;
+  const bool relative = s.scene.time.cfl_relative;
+  const double max_dt = s.scene.time.max_dt;
+  const double skin_voxel = s.scene.skin.voxel > 0 ? s.scene.skin.voxel : s.h;
+  const double tangential_weight = std::min(1.0, s.spacing / skin_voxel);
   const Extremes ex = ParallelReduce(
       "integrate_extremes", n, Extremes{},
       [&](std::size_t i) {
         if (s.IsFrozen(i)) return Extremes{};
-        return Extremes{ps.v[i].squaredNorm(), double((ps.a[i] + g).squaredNorm())};
+        const double a2 = double((ps.a[i] + g).squaredNorm());
+        const double own2 = ps.v[i].squaredNorm();
+        if (!relative) return Extremes{own2, a2};
+        // The speed the step must resolve: against each neighbour (a frozen one is at rest)...
+        const Eigen::Vector3f vi = ps.v[i].cast<float>();
+        float rel2 = 0.0f;
+        s.grid.Neighbors(i).Visit([&](const auto* idx) {
+          const std::size_t m = s.grid.Neighbors(i).size();
+          for (std::size_t k = 0; k < m; ++k) {
+            const std::size_t j = idx[k];
+            const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
+                                                    : Eigen::Vector3f(ps.v[j].cast<float>());
+            rel2 = std::max(rel2, (vi - vj).squaredNorm());
+          }
+        });
+        double v2 = rel2;
+        // ...and its own against the skin and the walls where it could reach their kernel
+        // support within the largest step (skin_d is the band's width when farther). A boundary
+        // at rest acts through the particle's distance to it, which the normal speed changes;
+        // sliding along the skin turns its normal no faster than the field's voxel bends.
+        const double own = std::sqrt(own2);
+        const double reach = s.h + own * max_dt;
+        if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
+          v2 = std::max(v2, own2);  // farther than the band: no normal at hand
+        } else if (s.skin && ps.skin_d[i] < reach) {
+          const double vn = std::abs(ps.v[i].dot(ps.skin_n[i].cast<double>()));
+          const double vt = std::sqrt(std::max(0.0, own2 - vn * vn)) * tangential_weight;
+          v2 = std::max(v2, std::max(vn * vn, vt * vt));
+        }
+        for (int a = 0; a < 3 && s.any_wall; ++a) {
+          if (dom.boundary[a] != AxisBoundary::kWall) continue;
+          if (ps.x[i][a] - dom.min[a] < reach || dom.max[a] - ps.x[i][a] < reach) {
+            v2 = std::max(v2, ps.v[i][a] * ps.v[i][a]);  // the faces move along themselves only
+          }
+        }
+        return Extremes{v2, a2};
       },
       [](Extremes a, Extremes b) { return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)}; });
 
-  // Step: CFL on the fastest particle and the sound speed, the force limit, the stages' limits.
+  // Step: CFL on the fastest particle (relative: against what it moves through) and the sound
+  // speed, the force limit, the stages' limits.
   double dt = s.scene.time.max_dt;
   // CFL: on the sound speed for an equation of state; on the flow alone for DFSPH.
   const double signal = implicit_pressure_ ? std::sqrt(ex.v2) : s.sound_speed + std::sqrt(ex.v2);
@@ -107,7 +148,6 @@ void Integrate::Run(SimState& s) {
   }
 
   leaving_.assign(n, 0);
-  const auto& dom = s.scene.domain;
   ParallelFor("integrate_boundary", n, [&](std::size_t i) {
     if (s.skin) UpdateSkinContact(s, i, true);
     for (int a = 0; a < 3; ++a) {

@@ -143,6 +143,46 @@ TEST(Simulation, FramesLandExactlyOnFrameTimes) {
   EXPECT_EQ(sim.StageNames(), (std::vector<std::string>{"neighbors", "density", "pressure", "viscosity", "integrate"}));
 }
 
+// A 4 mm cube of blood moving at 3 m/s: with the relative CFL its step is max_dt clear of
+// everything; heading into the skin or sliding along it, its speed counts.
+struct CubeSteps {
+  double first_dt;  // the first step's, from the cube's own velocity
+  FrameStats frame;  // the rest of a 10 ms frame
+};
+CubeSteps MovingCube(const std::string& cfl_speed, const json& skin, const Eigen::Vector3d& at,
+                     const Eigen::Vector3d& velocity) {
+  json doc = {{"fluid", {{"surface_tension", 0.0}, {"pressure", "dfsph"}}},
+              {"gravity", {0, 0, 0}},
+              {"time", {{"fps", 100.0}, {"cfl_speed", cfl_speed}}},
+              {"blocks", {{{"min", {at.x() - 0.002, at.y(), at.z() - 0.002}},
+                           {"max", {at.x() + 0.002, at.y() + 0.004, at.z() + 0.002}},
+                           {"velocity", {velocity.x(), velocity.y(), velocity.z()}}}}}};
+  if (!skin.is_null()) doc["skin"] = skin;
+  Simulation sim(LoadScene(doc));
+  EXPECT_GT(sim.Particles().Size(), 50u);
+  sim.Step(1.0);
+  const double dt = sim.Time();
+  return {dt, sim.AdvanceFrame()};
+}
+
+TEST(TimeStep, AFallingCubeClearOfEverythingStepsByItsInnerMotion) {
+  const double cfl_dt = 0.4 * 0.001 / 3.0;
+  const CubeSteps rel = MovingCube("relative", nullptr, {0, 0, 0}, {0, -3, 0});
+  EXPECT_DOUBLE_EQ(rel.first_dt, 0.002);  // max_dt
+  EXPECT_EQ(rel.frame.steps, 4);          // and so on through the frame
+  const CubeSteps abs = MovingCube("absolute", nullptr, {0, 0, 0}, {0, -3, 0});
+  EXPECT_NEAR(abs.first_dt, cfl_dt, 1e-12);
+  EXPECT_GE(abs.frame.steps, 70);
+}
+
+TEST(TimeStep, TheSkinCountsTheNormalSpeedAndHalfTheSlidingSpeed) {
+  const json plane = {{"shape", "plane"}};
+  // Falling onto the plane from 3 mm: the full speed.
+  EXPECT_NEAR(MovingCube("relative", plane, {0, 0.003, 0}, {0, -3, 0}).first_dt, 0.4 * 0.001 / 3.0, 1e-12);
+  // Sliding along it 1 mm up: the tangential speed, weighted by spacing / voxel (1 mm / 2 mm).
+  EXPECT_NEAR(MovingCube("relative", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 1.5, 1e-9);
+}
+
 TEST(Simulation, OpenDomainRemovesAndCountsLeavingParticles) {
   json doc = {{"fluid", {{"surface_tension", 0.0}}},
               {"domain", {{"min", {-0.01, -0.01, -0.01}}, {"max", {0.01, 0.01, 0.01}}}},
@@ -168,6 +208,7 @@ TEST(Simulation, NanStopsTheRunNamingStepAndParticle) {
   s.ps.Resize(2);
   s.ps.id = {7, 9};
   s.ps.v[1] = Eigen::Vector3d(std::nan(""), 0, 0);
+  s.grid.Build(s.ps.x);  // the step's lists, as the neighbours stage leaves them
   detail::Integrate integrate;
   try {
     integrate.Run(s);
