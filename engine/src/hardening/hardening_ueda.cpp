@@ -24,6 +24,7 @@ void HardeningUeda::Run(SimState& s) {
   // Free surface: the colour gradient (with the skin counted as wetted) is large.
   const double threshold = kSurfaceThreshold / s.h;
   ParallelFor("hardening_surface", n, [&](std::size_t i) {
+    if (s.IsDormant(i)) return;  // no fluid particle near reads it
     const Eigen::Vector3d grad = ColorGradient(s, i, 1.0);
     // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
     surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;
@@ -32,6 +33,7 @@ void HardeningUeda::Run(SimState& s) {
   const double rates[3] = {p_.rate_surface, p_.rate_subsurface, p_.rate_interior};
   const double dt_timer = s.dt * p_.time_scale;
   ParallelFor("hardening_timer", n, [&](std::size_t i) {
+    if (s.IsFrozen(i)) return;  // congealed: its layer, timer and μ stay as they froze
     Layer layer = Layer::kInterior;
     if (surface_[i]) {
       layer = Layer::kSurface;

@@ -94,10 +94,14 @@ std::int64_t HashGrid::FindCell(std::uint64_t key) const {
   }
 }
 
-void HashGrid::Build(const std::vector<Eigen::Vector3d>& x) {
-  if (!any_periodic_ && BuildDense(x)) return;
+void HashGrid::Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
+  if (!passive.empty() && passive.size() != x.size()) {
+    throw InputError("the passive marks (" + std::to_string(passive.size()) + ") do not match the " +
+                     std::to_string(x.size()) + " particles");
+  }
+  if (!any_periodic_ && BuildDense(x, passive)) return;
   Sort(x);
-  Gather(x);
+  Gather(x, passive);
 }
 
 void HashGrid::Sort(const std::vector<Eigen::Vector3d>& x) {
@@ -221,17 +225,26 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
 
 }  // namespace
 
-void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x) {
+void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
   FillLists(
-      x, [&](std::size_t i) { return CellOf(x[i]); },
+      x, passive, [&](std::size_t i) { return CellOf(x[i]); },
       [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
         return NeighborRanges(c, ranges);
       });
 }
 
 template <class CellFn, class RangesFn>
-void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of, RangesFn&& ranges_of) {
+void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive,
+                         CellFn&& cell_of, RangesFn&& ranges_of) {
   const std::size_t n = x.size();
+  // With passive particles: how many active ones precede each sorted place, so that a passive
+  // particle learns from its candidate ranges alone whether any active one is near.
+  const bool any_passive = !passive.empty();
+  if (any_passive) {
+    active_before_.resize(n + 1);
+    active_before_[0] = 0;
+    for (std::size_t k = 0; k < n; ++k) active_before_[k + 1] = active_before_[k] + (passive[order_[k]] ? 0u : 1u);
+  }
   // Candidates stream from a copy of the positions in cell order, one array per axis.
   sx_.resize(n);
   sy_.resize(n);
@@ -283,6 +296,14 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of
           if (scratch.size() < total + 8) scratch.resize(total + 8);
           if (d2.size() < longest) d2.resize(longest);
         }
+        if (any_passive && passive[i]) {
+          std::uint32_t active = 0;
+          for (int r = 0; r < nranges; ++r) active += active_before_[ranges[r][1]] - active_before_[ranges[r][0]];
+          if (active == 0) {
+            count_[i] = 0;
+            continue;
+          }
+        }
         const Eigen::Vector3f xi = x[i].cast<float>();
         std::uint32_t cnt = 0;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
@@ -316,7 +337,7 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of
   });
 }
 
-bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
+bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
   const std::size_t n = x.size();
   if (n == 0) return false;
   // Cells of h across y and z, and kDenseSplit narrower columns along x: a particle's candidates
@@ -374,7 +395,7 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x) {
   table_.clear();  // the hash table is stale; FindCell is not used on this path
   // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.
   FillLists(
-      x,
+      x, passive,
       [&](std::size_t i) {
         const auto c = CellOf(x[i]);
         return std::array<std::int64_t, 3>{column_of(x[i].x() - h_), c[1], c[2]};

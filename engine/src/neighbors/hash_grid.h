@@ -69,8 +69,11 @@ class HashGrid {
   HashGrid(const Vec3& domain_min, const Vec3& domain_max,
            const std::array<AxisBoundary, 3>& boundary, double h);
 
-  /// @brief Rebuilds cells and neighbour lists for positions x.
-  void Build(const std::vector<Eigen::Vector3d>& x);
+  /// @brief Rebuilds cells and neighbour lists for positions x. A particle marked in `passive`
+  /// (a byte each; empty: none marked) gets its list only where an unmarked particle lies in its
+  /// neighbourhood of cells, and an empty one otherwise: congealed scab that no flowing blood
+  /// reaches, whose own sums nothing reads. Unmarked particles' lists are complete either way.
+  void Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive = {});
   /// @brief Sorts particles by cell only (MortonOrder() is then valid; Neighbors() is not).
   void Sort(const std::vector<Eigen::Vector3d>& x);
   /// @brief Particle indices in Morton order of their cells, valid after Sort() (after Build() it
@@ -108,13 +111,14 @@ class HashGrid {
   std::array<std::int64_t, 3> CellOf(const Eigen::Vector3d& x) const;
   std::uint64_t KeyOf(std::array<std::int64_t, 3> c) const;
   std::int64_t FindCell(std::uint64_t key) const;
-  void Gather(const std::vector<Eigen::Vector3d>& x);
+  void Gather(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive);
   /// @brief Counting sort on a dense array of the particles' box of cells, then the lists; false
   /// (nothing done) when the box holds too many empty cells.
-  bool BuildDense(const std::vector<Eigen::Vector3d>& x);
+  bool BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive);
   /// @brief The neighbour lists, from each particle's cell and the candidate ranges around a cell.
   template <class CellFn, class RangesFn>
-  void FillLists(const std::vector<Eigen::Vector3d>& x, CellFn&& cell_of, RangesFn&& ranges_of);
+  void FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive, CellFn&& cell_of,
+                 RangesFn&& ranges_of);
   /// @brief The sorted-order ranges of the occupied cells around cell c, merged where adjacent.
   int NeighborRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) const;
 
@@ -130,6 +134,7 @@ class HashGrid {
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
   std::vector<float> sx_, sy_, sz_;  // positions in cell order
+  std::vector<std::uint32_t> active_before_;  // with passive particles: unmarked ones before each place
   // The dense path: the box of cells, each cell's first sorted place (and the end, n).
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
   std::vector<std::uint32_t> cell_start_;

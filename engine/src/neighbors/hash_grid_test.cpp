@@ -1,6 +1,7 @@
 // Neighbour search against brute force: open and periodic axes, and after a reorder.
 #include "neighbors/hash_grid.h"
 
+#include <bleedsim/errors.h>
 #include <bleedsim/particles.h>
 
 #include <gtest/gtest.h>
@@ -91,6 +92,54 @@ TEST(HashGrid, MatchesBruteForceAfterReorder) {
   for (std::size_t k = 0; k < ps.Size(); ++k) EXPECT_EQ(ps.x[k], before[ps.id[k]]);
   grid.Build(ps.x);
   ExpectMatchesBruteForce(grid, ps.x, h);
+}
+
+TEST(HashGrid, PassiveParticlesGetTheirListWhereAnActiveOneIsNear) {
+  // A slab of passive particles (scab) with active ones (blood) over part of it, on the dense
+  // path, the hash path and a periodic one: active lists are complete; a passive particle
+  // within h of an active one has its complete list; one far from all active ones has none.
+  const double h = 0.002;
+  struct Case {
+    Vec3 hi;
+    std::array<AxisBoundary, 3> boundary;
+  };
+  for (const Case& c : {Case{Vec3(0.02, 0.01, 0.01), {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}},
+                        Case{Vec3(0.02, 0.01, 0.01), {AxisBoundary::kPeriodic, AxisBoundary::kOpen, AxisBoundary::kOpen}},
+                        Case{Vec3(1, 1, 1), {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}}}) {
+    auto x = RandomPoints(2000, Vec3(0, 0, 0), Vec3(0.02, 0.004, 0.01), 7);
+    const auto blood = RandomPoints(300, Vec3(0, 0.004, 0), Vec3(0.006, 0.006, 0.01), 8);
+    x.insert(x.end(), blood.begin(), blood.end());
+    if (c.hi.x() > 0.5) x.push_back(Vec3(0.99, 0.99, 0.99));  // sparse: the hash table
+    std::vector<std::uint8_t> passive(x.size(), 1);
+    for (std::size_t i = 2000; i < 2300; ++i) passive[i] = 0;
+    HashGrid grid(Vec3::Zero(), c.hi, c.boundary, h);
+    grid.Build(x, passive);
+    std::size_t listed = 0, unlisted = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      bool near_active = false;
+      std::size_t want = 0;
+      for (std::size_t j = 0; j < x.size(); ++j) {
+        if (j == i || grid.Delta(x[i], x[j]).norm() >= h) continue;
+        ++want;
+        near_active |= passive[j] == 0;
+      }
+      const std::size_t got = grid.Neighbors(i).size();
+      if (!passive[i] || near_active) {
+        EXPECT_EQ(got, want) << i;
+        listed += passive[i];
+      } else if (got == 0) {
+        ++unlisted;
+      } else {
+        EXPECT_EQ(got, want) << i;  // a neighbour cell holds an active particle: complete too
+      }
+    }
+    EXPECT_GT(listed, 100u);
+    EXPECT_GT(unlisted, 1000u);  // most of the scab lies far from the blood
+  }
+  // Marks that do not match the particles are refused.
+  HashGrid grid(Vec3::Zero(), Vec3(0.01, 0.01, 0.01), {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+  EXPECT_THROW(grid.Build(RandomPoints(10, Vec3::Zero(), Vec3(0.01, 0.01, 0.01), 9), std::vector<std::uint8_t>(3, 1)),
+               InputError);
 }
 
 TEST(HashGrid, ShortPeriodicAxisIsAnError) {

@@ -149,6 +149,7 @@ void Integrate::Run(SimState& s) {
 
   leaving_.assign(n, 0);
   ParallelFor("integrate_boundary", n, [&](std::size_t i) {
+    if (s.IsFrozen(i)) return;  // it has not moved
     if (s.skin) UpdateSkinContact(s, i, true);
     for (int a = 0; a < 3; ++a) {
       double& x = ps.x[i][a];
@@ -185,7 +186,15 @@ void NeighborSearch::Run(SimState& s) {
     s.grid.Sort(s.ps.x);
     s.ps.Permute(s.grid.MortonOrder());
   }
-  s.grid.Build(s.ps.x);
+  const std::size_t n = s.ps.Size();
+  frozen_.clear();
+  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
+    frozen_.resize(n);
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < n; ++i) count += frozen_[i] = s.IsFrozen(i) ? 1 : 0;
+    if (count == 0) frozen_.clear();
+  }
+  s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();
 }

@@ -375,10 +375,11 @@ FrameStats Simulation::AdvanceFrame() {
     st.stages.emplace_back("surface", std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
   }
 
-  // Error indicators and energies of the state at the frame time.
+  // Error indicators and energies of the state at the frame time. The density error is the
+  // flowing blood's: congealed scab is a solid that the pressure does not act on.
   struct Acc {
     double err_sum = 0, err_max = 0, ke = 0, pe = 0, v2 = 0;
-    std::size_t inside = 0;
+    std::size_t inside = 0, fluid = 0;
   };
   const auto& ps = s.ps;
   const Vec3 g = impl_->scene.gravity;
@@ -387,8 +388,10 @@ FrameStats Simulation::AdvanceFrame() {
         "frame_stats", ps.Size(), Acc{},
         [&](std::size_t i) {
           Acc a;
-          const double err = std::max(0.0, (ps.rho[i] - s.rho0) / s.rho0);
-          a.err_sum = a.err_max = err;
+          if (!s.IsFrozen(i)) {
+            a.err_sum = a.err_max = std::max(0.0, (ps.rho[i] - s.rho0) / s.rho0);
+            a.fluid = 1;
+          }
           a.v2 = ps.v[i].squaredNorm();
           a.ke = 0.5 * s.mass * a.v2;
           a.pe = -s.mass * g.dot(ps.x[i]);
@@ -408,10 +411,11 @@ FrameStats Simulation::AdvanceFrame() {
           a.pe += b.pe;
           a.v2 = std::max(a.v2, b.v2);
           a.inside += b.inside;
+          a.fluid += b.fluid;
           return a;
         });
   });
-  st.density_error_mean = ps.Size() ? acc.err_sum / static_cast<double>(ps.Size()) : 0.0;
+  st.density_error_mean = acc.fluid ? acc.err_sum / static_cast<double>(acc.fluid) : 0.0;
   st.density_error_max = acc.err_max;
   st.inside_skin = acc.inside;
   st.kinetic_energy = acc.ke;

@@ -15,6 +15,9 @@ class NeighborSearch final : public Stage {
   static constexpr long kReorderInterval = 16;
   const char* Name() const override { return "neighbors"; }
   void Run(SimState& s) override;
+
+ private:
+  std::vector<std::uint8_t> frozen_;  // scab gets lists only where flowing blood is near
 };
 
 /// @brief ρ_i = Σ_j m W_poly6 [MCG03 eq. 3], with the skin's share.

@@ -37,6 +37,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   // Colour-field normals; the skin counts as blood in proportion to its wetting.
   normals_.resize(n);
   ParallelFor("surface_tension_normals", n, [&](std::size_t i) {
+    if (s.IsDormant(i)) return;  // no particle it acts on is near
     normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
   });
 
