@@ -113,9 +113,11 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<Eigen::Vector3d> wall_pull_;
   std::vector<Eigen::Matrix3f> precond_;
   std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
-  std::vector<std::size_t> offset_;         // per particle, its first pair
+  std::vector<std::uint32_t> moving_;       // the unknowns: particles that are not frozen
+  std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: the zero slot)
+  std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij
-  std::vector<std::uint32_t> pair_j_;
+  std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown
 };
 
 /// @brief Cohesion and curvature surface tension [Akinci et al. 2013] on MCG03's colour field.

@@ -98,97 +98,110 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return;
   }
+  // The unknowns are the moving particles' velocities; frozen scab is held at rest by a slot
+  // that stays 0, the last one.
+  moving_.clear();
+  slot_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (s.IsFrozen(i)) continue;
+    slot_[i] = static_cast<std::uint32_t>(moving_.size());
+    moving_.push_back(static_cast<std::uint32_t>(i));
+  }
+  const std::size_t m = moving_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (s.IsFrozen(i)) slot_[i] = static_cast<std::uint32_t>(m);
+  }
   // The pairs' dt·c_ij·x_ij (as √(dt·c)·x_ij, so the block is its outer product), stored once
   // per solve: every CG iteration reuses them.
-  offset_.resize(n + 1);
+  offset_.resize(m + 1);
   offset_[0] = 0;
-  for (std::size_t i = 0; i < n; ++i) offset_[i + 1] = offset_[i] + s.grid.Neighbors(i).size();
-  pair_.resize(offset_[n]);
-  pair_j_.resize(offset_[n]);
-  // The operator y = (I + dt·L) x, over all particles (frozen ones are held at 0).
-  auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
-    ParallelFor("viscosity_apply", n, [&](std::size_t i) {
-      if (s.IsFrozen(i)) {
-        y[i].setZero();
-        return;
-      }
-      Vector3d sum = x[i] * (1.0 + dt * wall_[i]);
-      for (std::size_t k = offset_[i]; k < offset_[i + 1]; ++k) {
-        const std::uint32_t j = pair_j_[k];
-        const Vector3d e = pair_[k].cast<double>();
-        const Vector3d xj = s.IsFrozen(j) ? Vector3d::Zero() : x[j];
-        sum += e * e.dot(x[i] - xj);
-      }
-      y[i] = sum;
-    });
-  };
+  for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(moving_[a]).size();
+  pair_.resize(offset_[m]);
+  pair_j_.resize(offset_[m]);
   // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction.
-  wall_.assign(n, 0.0);
-  wall_pull_.assign(n, Vector3d::Zero());
-  precond_.resize(n);
-  ParallelFor("viscosity_precondition", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) {
-      precond_[i].setZero();
-      return;
-    }
-    wall_[i] = WallFriction(s, i, wall_pull_[i]);
-    Matrix3d block = Matrix3d::Identity() * (1.0 + dt * wall_[i]);
-    std::size_t k = offset_[i];
+  wall_.resize(m);
+  wall_pull_.resize(m);
+  precond_.resize(m);
+  ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
+    const std::size_t i = moving_[a];
+    wall_[a] = WallFriction(s, i, wall_pull_[a]);
+    Matrix3d block = Matrix3d::Identity() * (1.0 + dt * wall_[a]);
+    std::size_t k = offset_[a];
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const Vector3d e = std::sqrt(dt * PairCoefficient(s, i, j, r)) * r;
       pair_[k] = e.cast<float>();
-      pair_j_[k++] = j;
+      pair_j_[k++] = slot_[j];
       block += e * e.transpose();
     }
-    precond_[i] = block.inverse().cast<float>();
+    precond_[a] = block.inverse().cast<float>();
   });
-
-  // Backward Euler with moving walls: (I + dt·L + dt·W) v' = v* + dt·W v_wall.
-  b_.assign(ps.v.begin(), ps.v.end());
-  for (std::size_t i = 0; i < n; ++i) {
-    if (s.IsFrozen(i)) {
-      b_[i].setZero();
-    } else {
-      b_[i] += dt * wall_pull_[i];
-    }
-  }
-  // Preconditioned conjugate gradients on the velocities, from v* (the velocity without viscosity).
-  x_ = b_;
-  r_.resize(n);
-  z_.resize(n);
-  p_.resize(n);
-  q_.resize(n);
-  apply(x_, q_);
-  auto dot = [&](const std::vector<Vector3d>& a, const std::vector<Vector3d>& b) {
-    return ParallelReduce("viscosity_dot", n, 0.0, [&](std::size_t i) { return a[i].dot(b[i]); },
-                          [](double u, double w) { return u + w; });
+  // y = (I + dt·L) x on the unknowns, and x·y with it (x's zero slot holds the scab at rest).
+  auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
+    return ParallelReduce(
+        "viscosity_apply", m, 0.0,
+        [&](std::size_t a) {
+          Vector3d sum = x[a] * (1.0 + dt * wall_[a]);
+          for (std::size_t k = offset_[a]; k < offset_[a + 1]; ++k) {
+            const Vector3d e = pair_[k].cast<double>();
+            sum += e * e.dot(x[a] - x[pair_j_[k]]);
+          }
+          y[a] = sum;
+          return x[a].dot(sum);
+        },
+        [](double u, double w) { return u + w; });
   };
-  ParallelFor("viscosity_residual", n, [&](std::size_t i) {
-    r_[i] = b_[i] - q_[i];
-    z_[i] = precond_[i].cast<double>() * r_[i];
-    p_[i] = z_[i];
+
+  // Backward Euler with moving walls: (I + dt·L + dt·W) v' = v* + dt·W v_wall, by
+  // preconditioned conjugate gradients from v* (the velocity without viscosity).
+  b_.resize(m);
+  x_.resize(m + 1);
+  r_.resize(m);
+  z_.resize(m);
+  p_.resize(m + 1);
+  q_.resize(m);
+  x_[m].setZero();
+  p_[m].setZero();
+  ParallelFor("viscosity_rhs", m, [&](std::size_t a) {
+    b_[a] = ps.v[moving_[a]] + dt * wall_pull_[a];
+    x_[a] = b_[a];
   });
-  const double norm_b = std::sqrt(dot(b_, b_));
-  double rz = dot(r_, z_);
+  apply(x_, q_);
+  struct Dots {
+    double rz = 0, rr = 0, bb = 0;
+  };
+  auto add = [](Dots u, const Dots& w) { return Dots{u.rz + w.rz, u.rr + w.rr, u.bb + w.bb}; };
+  Dots d = ParallelReduce(
+      "viscosity_residual", m, Dots{},
+      [&](std::size_t a) {
+        r_[a] = b_[a] - q_[a];
+        z_[a] = precond_[a].cast<double>() * r_[a];
+        p_[a] = z_[a];
+        return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), b_[a].squaredNorm()};
+      },
+      add);
+  const double norm_b = std::sqrt(d.bb);
+  double rz = d.rz;
   int iterations = 0;
-  double residual = std::sqrt(dot(r_, r_));
+  double residual = std::sqrt(d.rr);
   while (iterations < max_iterations_ && residual > tolerance_ * std::max(norm_b, 1e-30)) {
-    apply(p_, q_);
-    const double alpha = rz / dot(p_, q_);
-    ParallelFor("viscosity_update", n, [&](std::size_t i) {
-      x_[i] += alpha * p_[i];
-      r_[i] -= alpha * q_[i];
-      z_[i] = precond_[i].cast<double>() * r_[i];
-    });
-    const double rz_next = dot(r_, z_);
-    const double beta = rz_next / rz;
-    rz = rz_next;
-    ParallelFor("viscosity_direction", n, [&](std::size_t i) { p_[i] = z_[i] + beta * p_[i]; });
-    residual = std::sqrt(dot(r_, r_));
+    const double alpha = rz / apply(p_, q_);
+    d = ParallelReduce(
+        "viscosity_update", m, Dots{},
+        [&](std::size_t a) {
+          x_[a] += alpha * p_[a];
+          r_[a] -= alpha * q_[a];
+          z_[a] = precond_[a].cast<double>() * r_[a];
+          return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), 0.0};
+        },
+        add);
+    const double beta = d.rz / rz;
+    rz = d.rz;
+    ParallelFor("viscosity_direction", m, [&](std::size_t a) { p_[a] = z_[a] + beta * p_[a]; });
+    residual = std::sqrt(d.rr);
     ++iterations;
   }
-  for (std::size_t i = 0; i < n; ++i) ps.v[i] = x_[i];
+  for (std::size_t a = 0; a < m; ++a) ps.v[moving_[a]] = x_[a];
   s.viscosity_iterations = std::max(s.viscosity_iterations, iterations);
   s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
