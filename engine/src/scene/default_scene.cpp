@@ -8,11 +8,13 @@ nlohmann::json DefaultSceneJson() {
   // bleeds venous blood from the start: it wells up from the cut, runs around the arm, sticks
   // and drips from the underside. Hardening runs 200 times faster than real clotting, so that
   // blood at the surface starts to harden 1.5 s after it comes out and is scab 1.5 s later.
+  // DFSPH keeps the blood within 0.1 % of its density at steps the flow sets (about 1 ms), where
+  // an equation of state needs a sound speed ten times the fastest flow (0.04 ms steps).
   return {
       {"skin", {{"shape", "forearm"}}},
       {"fluid",
        {{"spacing", 0.001}, {"rest_density", 1060.0}, {"viscosity", 0.0035},
-        {"surface_tension", 0.055}, {"pressure", "tait"}}},
+        {"surface_tension", 0.055}, {"pressure", "dfsph"}}},
       {"wounds",
        {{{"stroke", {{-0.035, 0.026, -0.012}, {-0.015, 0.029, 0.0}, {0.005, 0.029, 0.012}}},
          {"blade", "knife"},
