@@ -1333,6 +1333,9 @@ components:
         particles:
           type: integer
           description: Fluid particles alive at the end of the frame.
+        congealed:
+          type: integer
+          description: Of the particles, those frozen as scab (hardening.freeze_congealed).
         emitted:
           type: integer
           description: Particles emitted so far (blocks and wounds).
@@ -1347,7 +1350,9 @@ components:
           description: Particles inside the skin (should be 0).
         density_error_mean:
           type: number
-          description: Mean relative density excess, max(rho - rho0, 0) / rho0.
+          description: |
+            Mean relative density excess, max(rho - rho0, 0) / rho0, over the moving particles
+            (frozen scab is a solid the pressure does not act on).
         density_error_max:
           type: number
           description: Largest relative density excess.

@@ -27,11 +27,12 @@ struct FrameStats {
   double dt_min = 0.0;              ///< s
   double dt_mean = 0.0;             ///< s
   std::size_t particles = 0;
+  std::size_t congealed = 0;        ///< of the particles, those frozen as scab (they no longer move)
   std::size_t emitted = 0;          ///< total so far (blocks and wounds)
   std::size_t removed = 0;          ///< total so far (left the domain)
   double bled_volume = 0.0;         ///< m³, blood emitted by wounds so far
   std::size_t inside_skin = 0;      ///< particles inside the skin (must be 0)
-  double density_error_mean = 0.0;  ///< mean of max(ρ − ρ0, 0)/ρ0 over the particles
+  double density_error_mean = 0.0;  ///< mean of max(ρ − ρ0, 0)/ρ0 over the moving particles (not scab)
   double density_error_max = 0.0;   ///< max of the same
   std::size_t triangles = 0;        ///< blood-surface triangles (0 without a surface stage)
   double kinetic_energy = 0.0;      ///< J

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -37,13 +38,34 @@ struct SurfaceOptions {
   double skin_overlap = 0.0;   ///< m: blood continues this far into the skin, then stops
 };
 
+/// @brief φ and hardening of the bricks of one extraction, kept for the next: a brick whose
+/// particles within reach are the same, bit for bit (scab that has stopped), is not evaluated
+/// again. Holds about 6 KB a brick; one per stream of frames, used by one extraction at a time.
+class SurfaceFieldCache {
+ public:
+  SurfaceFieldCache();
+  ~SurfaceFieldCache();
+  SurfaceFieldCache(const SurfaceFieldCache&) = delete;
+  SurfaceFieldCache& operator=(const SurfaceFieldCache&) = delete;
+  /// @brief Bricks of the last extraction that were taken from the one before (not evaluated).
+  std::size_t Reused() const;
+  std::size_t Bricks() const;  ///< bricks of the last extraction
+  void Clear();
+
+  struct State;
+  std::unique_ptr<State> state;
+};
+
 /// @brief Meshes the blood of particles at x: φ(p) = |p − x̄(p)| − r̄(p), x̄ and r̄ the kernel-
 /// weighted mean of nearby particle positions and radii [Zhu & Bridson 2005], evaluated only
 /// in 8³-voxel bricks within the support of some particle, marched at φ = 0. With a skin, φ is
 /// clipped `skin_overlap` inside it, so blood lying on the skin meets it without a gap.
 /// @param hardening per-particle value 0 … 1 to interpolate to the vertices (may be empty).
+/// @param cache the previous extraction's bricks (same options and skin), or nullptr; the mesh is
+/// the same with or without it.
 SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vector<float>& hardening,
-                           const SurfaceOptions& options, const Skin* skin = nullptr);
+                           const SurfaceOptions& options, const Skin* skin = nullptr,
+                           SurfaceFieldCache* cache = nullptr);
 
 /// @brief The output formats of `bleedsim run --format`.
 enum class MeshFormat { kPly, kObj, kGlb, kPov };

@@ -290,7 +290,7 @@ const SurfaceMesh& Simulation::BuildSurface() {
   const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
                                sc.surface.smoothing, sc.surface.skin_overlap};
   impl_->surface = impl_->arena.execute(
-      [&] { return ExtractSurface(s.ps.x, hardening, options, s.skin.get()); });
+      [&] { return ExtractSurface(s.ps.x, hardening, options, s.skin.get(), &impl_->surface_cache); });
   return impl_->surface;
 }
 
@@ -416,6 +416,7 @@ FrameStats Simulation::AdvanceFrame() {
         });
   });
   st.density_error_mean = acc.fluid ? acc.err_sum / static_cast<double>(acc.fluid) : 0.0;
+  st.congealed = ps.Size() - acc.fluid;
   st.density_error_max = acc.err_max;
   st.inside_skin = acc.inside;
   st.kinetic_energy = acc.ke;
@@ -476,6 +477,7 @@ nlohmann::json FrameStats::ToJson() const {
           {"dt_min", dt_min},
           {"dt_mean", dt_mean},
           {"particles", particles},
+          {"congealed", congealed},
           {"emitted", emitted},
           {"removed", removed},
           {"bled_volume", bled_volume},

@@ -24,6 +24,7 @@ struct Simulation::Impl {
   detail::WoundsStage* wounds = nullptr;
   int viscosity_index = -1, integrate_index = -1, pressure_index = -1;
   SurfaceMesh surface;
+  SurfaceFieldCache surface_cache;  // the last frame's bricks: scab's are not evaluated again
   bool surface_wanted = true;
   long frame = 0;
   long total_steps = 0;

@@ -11,7 +11,11 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstring>
+#include <mutex>
+#include <unordered_map>
 
 namespace bleedsim {
 namespace {
@@ -31,38 +35,114 @@ struct CellIndex {
   std::unordered_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>> ranges;
 
   CellIndex(const std::vector<Eigen::Vector3d>& pos, const std::vector<float>& hard, double c) : cell(c) {
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(pos.size());
+    // By cell, then by position: a cell's particles sum in the same order whatever their indices
+    // (the store's order changes), so the same particles give the same φ to the bit.
+    struct Keyed {
+      std::uint64_t cell, xy, z;
+      std::uint32_t i;
+      bool operator<(const Keyed& o) const {
+        return cell != o.cell ? cell < o.cell : xy != o.xy ? xy < o.xy : z != o.z ? z < o.z : i < o.i;
+      }
+    };
+    std::vector<Keyed> keyed(pos.size());
     detail::ParallelFor("surface_cells", pos.size(), [&](std::size_t i) {
+      const Eigen::Vector3f p = pos[i].cast<float>();
       keyed[i] = {detail::PackKey({Floor(pos[i].x() / cell), Floor(pos[i].y() / cell), Floor(pos[i].z() / cell)}),
-                  static_cast<std::uint32_t>(i)};
+                  std::uint64_t{std::bit_cast<std::uint32_t>(p.x())} << 32 | std::bit_cast<std::uint32_t>(p.y()),
+                  std::bit_cast<std::uint32_t>(p.z()), static_cast<std::uint32_t>(i)};
     });
     tbb::parallel_sort(keyed.begin(), keyed.end());
     x.resize(pos.size());
     h.assign(pos.size(), 0.0f);
     for (std::size_t k = 0; k < keyed.size(); ++k) {
-      x[k] = pos[keyed[k].second].cast<float>();
-      if (!hard.empty()) h[k] = hard[keyed[k].second];
+      x[k] = pos[keyed[k].i].cast<float>();
+      if (!hard.empty()) h[k] = hard[keyed[k].i];
     }
     ranges.reserve(pos.size() / 4 + 1);
     for (std::size_t k = 0; k < keyed.size();) {
       std::size_t e = k;
-      while (e < keyed.size() && keyed[e].first == keyed[k].first) ++e;
-      ranges.emplace(keyed[k].first, std::pair{static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(e)});
+      while (e < keyed.size() && keyed[e].cell == keyed[k].cell) ++e;
+      ranges.emplace(keyed[k].cell, std::pair{static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(e)});
       k = e;
     }
   }
 };
 
+}  // namespace
+
+struct SurfaceFieldCache::State {
+  struct Entry {
+    std::uint64_t signature = 0;
+    std::vector<float> phi, hard;
+  };
+  SurfaceOptions options;
+  const Skin* skin = nullptr;
+  std::unordered_map<std::uint64_t, Entry> entries;  // by the brick's origin's key
+  std::mutex fresh_mutex;
+  std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
+  std::size_t reused = 0, bricks = 0;
+};
+
+SurfaceFieldCache::SurfaceFieldCache() : state(std::make_unique<State>()) {}
+SurfaceFieldCache::~SurfaceFieldCache() = default;
+std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
+std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
+void SurfaceFieldCache::Clear() {
+  state->entries.clear();
+  state->reused = state->bricks = 0;
+}
+
+namespace {
+
+// A particle's bits, mixed (splitmix64's finaliser) so that a sum over particles is a signature
+// of the set regardless of order.
+std::uint64_t Mix(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
 struct ParticleField {
   const CellIndex& cells;
   const SurfaceOptions& o;
   const Skin* skin;
+  SurfaceFieldCache::State* cache = nullptr;
 
   void Evaluate(const BrickKey& origin, float* phi, float* hard) const {
+    if (!cache) {
+      Compute(origin, phi, hard);
+      return;
+    }
+    // The brick's φ depends on the particles within reach alone: the same ones, at the same
+    // bits, give the same φ as last time.
+    const std::uint64_t key = detail::PackKey(origin);
+    std::uint64_t signature = 0;
+    ForEachCellInReach(origin, [&](std::uint32_t b, std::uint32_t e) {
+      for (std::uint32_t p = b; p < e; ++p) {
+        const Eigen::Vector3f& xp = cells.x[p];
+        const std::uint64_t xy = std::uint64_t{std::bit_cast<std::uint32_t>(xp.x())} << 32 |
+                                 std::bit_cast<std::uint32_t>(xp.y());
+        const std::uint64_t zh = std::uint64_t{std::bit_cast<std::uint32_t>(xp.z())} << 32 |
+                                 std::bit_cast<std::uint32_t>(cells.h[p]);
+        signature += Mix(Mix(xy) ^ zh);
+      }
+    });
+    if (const auto it = cache->entries.find(key); it != cache->entries.end() && it->second.signature == signature) {
+      std::memcpy(phi, it->second.phi.data(), sizeof(float) * kPoints);
+      std::memcpy(hard, it->second.hard.data(), sizeof(float) * kPoints);
+      return;
+    }
+    Compute(origin, phi, hard);
+    SurfaceFieldCache::State::Entry entry{signature, std::vector<float>(phi, phi + kPoints),
+                                          std::vector<float>(hard, hard + kPoints)};
+    const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+    cache->fresh.emplace_back(key, std::move(entry));
+  }
+
+  // Calls fn(begin, end) for the sorted particles of each occupied cell within R of the brick.
+  template <class Fn>
+  void ForEachCellInReach(const BrickKey& origin, Fn&& fn) const {
     const double v = o.voxel, R = o.support;
-    const float inv_r2 = static_cast<float>(1.0 / (R * R));
-    // Sums per point: Σw, Σw·x, Σw·h.
-    std::array<float, kPoints> w{}, wx{}, wy{}, wz{}, wh{};
     const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
     const Eigen::Vector3d hi = lo + Eigen::Vector3d::Constant(kBrick * v);
     const BrickKey c0 = {Floor((lo.x() - R) / cells.cell), Floor((lo.y() - R) / cells.cell), Floor((lo.z() - R) / cells.cell)};
@@ -71,40 +151,50 @@ struct ParticleField {
       for (std::int64_t cy = c0[1]; cy <= c1[1]; ++cy) {
         for (std::int64_t cx = c0[0]; cx <= c1[0]; ++cx) {
           const auto it = cells.ranges.find(detail::PackKey({cx, cy, cz}));
-          if (it == cells.ranges.end()) continue;
-          for (std::uint32_t p = it->second.first; p < it->second.second; ++p) {
-            const Eigen::Vector3f& xp = cells.x[p];
-            // The brick's points within R of this particle.
-            int a0[3], a1[3];
-            for (int a = 0; a < 3; ++a) {
-              const double rel = (double(xp[a]) - lo[a]) / v;
-              a0[a] = std::max(0, static_cast<int>(std::ceil(rel - R / v)));
-              a1[a] = std::min(kBrick, static_cast<int>(std::floor(rel + R / v)));
-            }
-            for (int k = a0[2]; k <= a1[2]; ++k) {
-              const float dz = static_cast<float>(lo.z() + k * v) - xp.z();
-              for (int j = a0[1]; j <= a1[1]; ++j) {
-                const float dy = static_cast<float>(lo.y() + j * v) - xp.y();
-                const float dyz = dy * dy + dz * dz;
-                for (int i = a0[0]; i <= a1[0]; ++i) {
-                  const float dx = static_cast<float>(lo.x() + i * v) - xp.x();
-                  const float s2 = (dx * dx + dyz) * inv_r2;
-                  if (s2 >= 1.0f) continue;
-                  const float q = 1.0f - s2;
-                  const float kw = q * q * q;
-                  const int at = (k * kSide + j) * kSide + i;
-                  w[at] += kw;
-                  wx[at] += kw * xp.x();
-                  wy[at] += kw * xp.y();
-                  wz[at] += kw * xp.z();
-                  wh[at] += kw * cells.h[p];
-                }
-              }
+          if (it != cells.ranges.end()) fn(it->second.first, it->second.second);
+        }
+      }
+    }
+  }
+
+  void Compute(const BrickKey& origin, float* phi, float* hard) const {
+    const double v = o.voxel, R = o.support;
+    const float inv_r2 = static_cast<float>(1.0 / (R * R));
+    // Sums per point: Σw, Σw·x, Σw·h.
+    std::array<float, kPoints> w{}, wx{}, wy{}, wz{}, wh{};
+    const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
+    ForEachCellInReach(origin, [&](std::uint32_t b, std::uint32_t e) {
+      for (std::uint32_t p = b; p < e; ++p) {
+        const Eigen::Vector3f& xp = cells.x[p];
+        // The brick's points within R of this particle.
+        int a0[3], a1[3];
+        for (int a = 0; a < 3; ++a) {
+          const double rel = (double(xp[a]) - lo[a]) / v;
+          a0[a] = std::max(0, static_cast<int>(std::ceil(rel - R / v)));
+          a1[a] = std::min(kBrick, static_cast<int>(std::floor(rel + R / v)));
+        }
+        for (int k = a0[2]; k <= a1[2]; ++k) {
+          const float dz = static_cast<float>(lo.z() + k * v) - xp.z();
+          for (int j = a0[1]; j <= a1[1]; ++j) {
+            const float dy = static_cast<float>(lo.y() + j * v) - xp.y();
+            const float dyz = dy * dy + dz * dz;
+            for (int i = a0[0]; i <= a1[0]; ++i) {
+              const float dx = static_cast<float>(lo.x() + i * v) - xp.x();
+              const float s2 = (dx * dx + dyz) * inv_r2;
+              if (s2 >= 1.0f) continue;
+              const float q = 1.0f - s2;
+              const float kw = q * q * q;
+              const int at = (k * kSide + j) * kSide + i;
+              w[at] += kw;
+              wx[at] += kw * xp.x();
+              wy[at] += kw * xp.y();
+              wz[at] += kw * xp.z();
+              wh[at] += kw * cells.h[p];
             }
           }
         }
       }
-    }
+    });
     const float r = static_cast<float>(o.radius), far = static_cast<float>(R);
     for (int k = 0; k < kSide; ++k) {
       for (int j = 0; j < kSide; ++j) {
@@ -192,8 +282,23 @@ double SurfaceMesh::Volume() const {
 }
 
 SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vector<float>& hardening,
-                           const SurfaceOptions& o, const Skin* skin) {
-  if (x.empty()) return {};
+                           const SurfaceOptions& o, const Skin* skin, SurfaceFieldCache* cache) {
+  SurfaceFieldCache::State* kept = cache ? cache->state.get() : nullptr;
+  if (kept) {
+    const SurfaceOptions& c = kept->options;
+    if (kept->skin != skin || c.voxel != o.voxel || c.radius != o.radius || c.support != o.support ||
+        c.skin_overlap != o.skin_overlap) {
+      cache->Clear();
+    }
+    kept->options = o;
+    kept->skin = skin;
+    kept->fresh.clear();
+    kept->reused = kept->bricks = 0;
+  }
+  if (x.empty()) {
+    if (cache) cache->Clear();
+    return {};
+  }
   const CellIndex cells(x, hardening, o.support);
   // Bricks: those the support of some cell's particles reaches.
   const double brick = kBrick * o.voxel;
@@ -234,7 +339,20 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
                         static_cast<std::int64_t>(k & 0x1FFFFF) - kBias});
     }
   }
-  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{cells, o, skin});
+  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{cells, o, skin, kept});
+  if (kept) {
+    // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
+    kept->bricks = bricks.size();
+    kept->reused = bricks.size() - kept->fresh.size();
+    for (auto& [key, entry] : kept->fresh) kept->entries[key] = std::move(entry);
+    kept->fresh.clear();
+    std::vector<std::uint64_t> live(bricks.size());
+    for (std::size_t b = 0; b < bricks.size(); ++b) {
+      live[b] = detail::PackKey({bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick});
+    }
+    std::sort(live.begin(), live.end());
+    std::erase_if(kept->entries, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
+  }
   if (o.smoothing > 0) Smooth(mesh, o.smoothing);
   return mesh;
 }

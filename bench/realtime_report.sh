@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# The default scene against real time: runs the built-in knife cut (DFSPH, implicit viscosity,
+# the blood surface meshed at 30 fps, nothing written but the stats) for DURATION simulated
+# seconds and writes, per simulated second, the particles on the skin, how many of them are scab,
+# the wall time and the real-time factor to docs/data/realtime.csv, drawn against the particle
+# count in docs/images/realtime.png.
+#   bench/realtime_report.sh [DURATION] [BLEEDSIM] [THREADS]
+# DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2. About as long
+# as DURATION here.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+duration="${1:-90}"
+bleedsim="${2:-${root}/build/client_cli/bleedsim}"
+threads="${3:-2}"
+data="${root}/docs/data"
+mkdir -p "${data}" "${root}/docs/images"
+csv="${data}/realtime.csv"
+out="$(mktemp -d)"
+trap 'rm -rf "${out}"' EXIT
+
+"${bleedsim}" run --out "${out}" --duration "${duration}" --threads "${threads}" >&2
+python3 - "${out}/stats.jsonl" >"${csv}" <<'PY'
+import json, sys
+rows = [json.loads(line) for line in open(sys.argv[1])]
+print("second,particles,congealed,moving,steps,wall_s,realtime_factor,dt_mean_ms,triangles,"
+      "density_error_mean,surface_s,neighbors_s,viscosity_s,pressure_s")
+fps = 30
+for second in range(1, len(rows) // fps + 1):
+    frames = rows[(second - 1) * fps:second * fps]
+    wall = sum(f["wall_time"] for f in frames)
+    steps = sum(f["steps"] for f in frames)
+    stage = lambda name: sum(f["stages"].get(name, 0.0) for f in frames)
+    last = frames[-1]
+    print(",".join(str(x) for x in [
+        second, last["particles"], last["congealed"], last["particles"] - last["congealed"], steps,
+        round(wall, 3), round(1.0 / wall, 3), round(1000.0 / steps, 3), last["triangles"],
+        f'{sum(f["density_error_mean"] for f in frames) / len(frames):.2e}',
+        round(stage("surface"), 3), round(stage("neighbors"), 3), round(stage("viscosity"), 3),
+        round(stage("pressure"), 3)]))
+PY
+
+gnuplot <<GNUPLOT
+set terminal pngcairo noenhanced size 1000,600 font 'sans,12'
+set output '${root}/docs/images/realtime.png'
+set datafile separator ','
+set key top right
+set grid
+set xlabel 'particles of blood on the skin at the end of the simulated second'
+set ylabel 'real-time factor (simulated s per wall s), ${threads} threads'
+set y2label 'of them congealed (scab), %'
+set y2tics
+set ytics nomirror
+set yrange [0:*]
+set y2range [0:100]
+set title 'Default scene (knife cut, DFSPH + implicit viscosity, meshed at 30 fps), ${duration} s simulated'
+plot 1 with lines dashtype 2 lc rgb '#888888' title 'real time', \
+     '${csv}' every ::1 using 2:7 with linespoints pt 7 ps 0.6 lc rgb '#b00000' title 'real-time factor', \
+     '' every ::1 using 2:(100.0 * \$3 / \$2) axes x1y2 with lines lc rgb '#5a3a1a' title 'congealed %'
+GNUPLOT
+python3 - "${csv}" <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+real = [r for r in rows if float(r["realtime_factor"]) >= 1.0]
+last = rows[-1]
+print(f"{len(rows)} s simulated; {last['particles']} particles at the end ({last['congealed']} scab), "
+      f"real-time factor {last['realtime_factor']} in the last second")
+if real:
+    best = max(real, key=lambda r: int(r["particles"]))
+    print(f"most particles in a second kept at real time: {best['particles']} (second {best['second']}, "
+          f"factor {best['realtime_factor']})")
+PY
