@@ -237,13 +237,26 @@ template <class CellFn, class RangesFn>
 void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive,
                          CellFn&& cell_of, RangesFn&& ranges_of) {
   const std::size_t n = x.size();
-  // With passive particles: how many active ones precede each sorted place, so that a passive
-  // particle learns from its candidate ranges alone whether any active one is near.
+  // With passive particles: mark the sorted places among the candidates of some active one. A
+  // passive particle within h of an active one is among its candidates, so the unmarked ones can
+  // have no active neighbour. The active ones are few: their cells are visited, not the others'.
   const bool any_passive = !passive.empty();
   if (any_passive) {
-    active_before_.resize(n + 1);
-    active_before_[0] = 0;
-    for (std::size_t k = 0; k < n; ++k) active_before_[k + 1] = active_before_[k] + (passive[order_[k]] ? 0u : 1u);
+    near_active_.assign(n, 0);
+    place_.resize(n);
+    ParallelFor("grid_places", n, [&](std::size_t k) { place_[order_[k]] = static_cast<std::uint32_t>(k); });
+    std::array<std::int64_t, 3> last{-1, -1, -1};
+    std::array<std::array<std::uint32_t, 2>, 27> around{};
+    for (std::size_t i = 0; i < n; ++i) {
+      if (passive[i]) continue;
+      const std::array<std::int64_t, 3> c = cell_of(i);
+      if (c == last) continue;
+      last = c;
+      const int count = ranges_of(c, around);
+      for (int r = 0; r < count; ++r) {
+        std::fill(near_active_.begin() + around[r][0], near_active_.begin() + around[r][1], std::uint8_t{1});
+      }
+    }
   }
   // Candidates stream from a copy of the positions in cell order, one array per axis.
   sx_.resize(n);
@@ -284,6 +297,10 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
       const std::size_t hi = std::min(n, lo + (std::size_t{1} << kBlockShift));
       for (std::size_t i = lo; i < hi; ++i) {
         begin_[i] = static_cast<std::uint32_t>(list.size());
+        if (any_passive && passive[i] && !near_active_[place_[i]]) {
+          count_[i] = 0;
+          continue;
+        }
         const std::array<std::int64_t, 3> c = cell_of(i);
         if (c != last_cell) {
           last_cell = c;
@@ -295,14 +312,6 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
           }
           if (scratch.size() < total + 8) scratch.resize(total + 8);
           if (d2.size() < longest) d2.resize(longest);
-        }
-        if (any_passive && passive[i]) {
-          std::uint32_t active = 0;
-          for (int r = 0; r < nranges; ++r) active += active_before_[ranges[r][1]] - active_before_[ranges[r][0]];
-          if (active == 0) {
-            count_[i] = 0;
-            continue;
-          }
         }
         const Eigen::Vector3f xi = x[i].cast<float>();
         std::uint32_t cnt = 0;

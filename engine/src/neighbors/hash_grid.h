@@ -134,7 +134,10 @@ class HashGrid {
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
   std::vector<float> sx_, sy_, sz_;  // positions in cell order
-  std::vector<std::uint32_t> active_before_;  // with passive particles: unmarked ones before each place
+  // With passive particles: per sorted place, whether some active particle has it as a candidate;
+  // per particle, its sorted place.
+  std::vector<std::uint8_t> near_active_;
+  std::vector<std::uint32_t> place_;
   // The dense path: the box of cells, each cell's first sorted place (and the end, n).
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
   std::vector<std::uint32_t> cell_start_;
