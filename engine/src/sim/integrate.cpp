@@ -58,48 +58,63 @@ void Integrate::Run(SimState& s) {
   const double max_dt = s.scene.time.max_dt;
   const double skin_voxel = s.scene.skin.voxel > 0 ? s.scene.skin.voxel : s.h;
   const double tangential_weight = std::min(1.0, s.spacing / skin_voxel);
-  const Extremes ex = ParallelReduce(
-      "integrate_extremes", n, Extremes{},
-      [&](std::size_t i) {
-        if (s.IsFrozen(i)) return Extremes{};
-        const double a2 = double((ps.a[i] + g).squaredNorm());
-        const double own2 = ps.v[i].squaredNorm();
-        if (!relative) return Extremes{own2, a2};
-        // The speed the step must resolve: against each neighbour (a frozen one is at rest)...
-        const Eigen::Vector3f vi = ps.v[i].cast<float>();
-        float rel2 = 0.0f;
-        s.grid.Neighbors(i).Visit([&](const auto* idx) {
-          const std::size_t m = s.grid.Neighbors(i).size();
-          for (std::size_t k = 0; k < m; ++k) {
-            const std::size_t j = idx[k];
-            const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
-                                                    : Eigen::Vector3f(ps.v[j].cast<float>());
-            rel2 = std::max(rel2, (vi - vj).squaredNorm());
+  auto extremes = [&](bool against) {
+    return ParallelReduce(
+        "integrate_extremes", n, Extremes{},
+        [&](std::size_t i) {
+          if (s.IsFrozen(i)) return Extremes{};
+          const double a2 = double((ps.a[i] + g).squaredNorm());
+          const double own2 = ps.v[i].squaredNorm();
+          if (!against) return Extremes{own2, a2};
+          // The speed the step must resolve: against each neighbour (a frozen one is at rest)...
+          const Eigen::Vector3f vi = ps.v[i].cast<float>();
+          float rel2 = 0.0f;
+          s.grid.Neighbors(i).Visit([&](const auto* idx) {
+            const std::size_t m = s.grid.Neighbors(i).size();
+            for (std::size_t k = 0; k < m; ++k) {
+              const std::size_t j = idx[k];
+              const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
+                                                       : Eigen::Vector3f(ps.v[j].cast<float>());
+              rel2 = std::max(rel2, (vi - vj).squaredNorm());
+            }
+          });
+          double v2 = rel2;
+          // ...and its own against the skin and the walls where it could reach their kernel
+          // support within the largest step (skin_d is the band's width when farther). A boundary
+          // at rest acts through the particle's distance to it, which the normal speed changes;
+          // sliding along the skin turns its normal no faster than the field's voxel bends.
+          const double own = std::sqrt(own2);
+          const double reach = s.h + own * max_dt;
+          if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
+            v2 = std::max(v2, own2);  // farther than the band: no normal at hand
+          } else if (s.skin && ps.skin_d[i] < reach) {
+            const double vn = std::abs(ps.v[i].dot(ps.skin_n[i].cast<double>()));
+            const double vt = std::sqrt(std::max(0.0, own2 - vn * vn)) * tangential_weight;
+            v2 = std::max(v2, std::max(vn * vn, vt * vt));
           }
+          for (int a = 0; a < 3 && s.any_wall; ++a) {
+            if (dom.boundary[a] != AxisBoundary::kWall) continue;
+            if (ps.x[i][a] - dom.min[a] < reach || dom.max[a] - ps.x[i][a] < reach) {
+              v2 = std::max(v2, ps.v[i][a] * ps.v[i][a]);  // the faces move along themselves only
+            }
+          }
+          return Extremes{v2, a2};
+        },
+        [](Extremes a, Extremes b) {
+          return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)};
         });
-        double v2 = rel2;
-        // ...and its own against the skin and the walls where it could reach their kernel
-        // support within the largest step (skin_d is the band's width when farther). A boundary
-        // at rest acts through the particle's distance to it, which the normal speed changes;
-        // sliding along the skin turns its normal no faster than the field's voxel bends.
-        const double own = std::sqrt(own2);
-        const double reach = s.h + own * max_dt;
-        if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
-          v2 = std::max(v2, own2);  // farther than the band: no normal at hand
-        } else if (s.skin && ps.skin_d[i] < reach) {
-          const double vn = std::abs(ps.v[i].dot(ps.skin_n[i].cast<double>()));
-          const double vt = std::sqrt(std::max(0.0, own2 - vn * vn)) * tangential_weight;
-          v2 = std::max(v2, std::max(vn * vn, vt * vt));
-        }
-        for (int a = 0; a < 3 && s.any_wall; ++a) {
-          if (dom.boundary[a] != AxisBoundary::kWall) continue;
-          if (ps.x[i][a] - dom.min[a] < reach || dom.max[a] - ps.x[i][a] < reach) {
-            v2 = std::max(v2, ps.v[i][a] * ps.v[i][a]);  // the faces move along themselves only
-          }
-        }
-        return Extremes{v2, a2};
-      },
-      [](Extremes a, Extremes b) { return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)}; });
+  };
+  // The particles' own speeds first: a relative speed is at most twice the fastest (against the
+  // walls, plus their speed), so where even that leaves the CFL above the other limits (a dam
+  // break at max_dt) the pass over the pairs would change nothing.
+  Extremes ex = extremes(false);
+  if (relative) {
+    const double bound = 2.0 * std::sqrt(ex.v2) + (s.any_wall ? dom.wall_velocity.norm() : 0.0);
+    const double bound_signal = implicit_pressure_ ? bound : s.sound_speed + bound;
+    double cap = std::min(max_dt, s.stage_dt_limit);
+    if (ex.a2 > 0) cap = std::min(cap, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
+    if (bound_signal > 0 && s.scene.time.cfl * s.spacing / bound_signal < cap) ex = extremes(true);
+  }
 
   // Step: CFL on the fastest particle (relative: against what it moves through) and the sound
   // speed, the force limit, the stages' limits.
