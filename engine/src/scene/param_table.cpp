@@ -204,7 +204,8 @@ std::vector<ParamSpec> MakeTable() {
             "The v_max of the CFL. relative: each particle's speed against its neighbours, and "
             "its own speed where it could reach the skin's or a wall's kernel support within "
             "max_dt (SPH's forces depend on relative motion only, so a drop falling clear of "
-            "everything steps as long as its inner motion allows); absolute: the fastest "
+            "everything steps as long as its inner motion allows; with an equation of state only "
+            "where the flow exceeds a tenth of the sound speed); absolute: the fastest "
             "particle's speed, as most SPH codes take it."}),
       Live({"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."}),
   };

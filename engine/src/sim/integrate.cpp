@@ -104,12 +104,16 @@ void Integrate::Run(SimState& s) {
           return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)};
         });
   };
-  // The particles' own speeds first: a relative speed is at most twice the fastest (against the
-  // walls, plus their speed), so where even that leaves the CFL above the other limits (a dam
-  // break at max_dt) the pass over the pairs would change nothing.
+  // The particles' own speeds first. A relative speed is at most twice the fastest (against the
+  // walls, plus their speed): where even that leaves the CFL above the other limits (a dam break
+  // at max_dt) the pass over the pairs would change nothing. With an equation of state the sound
+  // speed dominates: where dropping the flow speed altogether would lengthen the step by less
+  // than kRelativeGain, the own speeds set it too.
+  constexpr double kRelativeGain = 1.1;
   Extremes ex = extremes(false);
-  if (relative) {
-    const double bound = 2.0 * std::sqrt(ex.v2) + (s.any_wall ? dom.wall_velocity.norm() : 0.0);
+  const double fastest = std::sqrt(ex.v2);
+  if (relative && (implicit_pressure_ || s.sound_speed + fastest > kRelativeGain * s.sound_speed)) {
+    const double bound = 2.0 * fastest + (s.any_wall ? dom.wall_velocity.norm() : 0.0);
     const double bound_signal = implicit_pressure_ ? bound : s.sound_speed + bound;
     double cap = std::min(max_dt, s.stage_dt_limit);
     if (ex.a2 > 0) cap = std::min(cap, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
@@ -202,12 +206,15 @@ void NeighborSearch::Run(SimState& s) {
     s.ps.Permute(s.grid.MortonOrder());
   }
   const std::size_t n = s.ps.Size();
+  // The marks, only once something is frozen (a scene without scab allocates none).
   frozen_.clear();
   if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
-    frozen_.resize(n);
-    std::size_t count = 0;
-    for (std::size_t i = 0; i < n; ++i) count += frozen_[i] = s.IsFrozen(i) ? 1 : 0;
-    if (count == 0) frozen_.clear();
+    bool any = false;
+    for (std::size_t i = 0; i < n && !any; ++i) any = s.IsFrozen(i);
+    if (any) {
+      frozen_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) frozen_[i] = s.IsFrozen(i) ? 1 : 0;
+    }
   }
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
