@@ -114,9 +114,10 @@ struct TimeParams {
   double duration = 5.0;           ///< s
   double fps = 30.0;               ///< frames per second
   double cfl = 0.4;
-  /// The CFL's speed: each particle's against its neighbours and, within reach, the skin and
-  /// the walls (true: a drop falling clear of everything takes long steps), or its own speed.
-  bool cfl_relative = true;
+  /// The CFL's speed: each particle's own (false), or its speed against its neighbours and,
+  /// within reach, the skin and the walls (true: a drop falling clear of everything takes long
+  /// steps; bodies of fluid approaching from beyond h do not see each other).
+  bool cfl_relative = false;
   double max_dt = 0.002;           ///< s
 };
 

@@ -9,7 +9,9 @@ nlohmann::json DefaultSceneJson() {
   // and drips from the underside. Hardening runs 200 times faster than real clotting, so that
   // blood at the surface starts to harden 1.5 s after it comes out and is scab 1.5 s later.
   // DFSPH keeps the blood within 0.1 % of its density at steps the flow sets (about 1 ms), where
-  // an equation of state needs a sound speed ten times the fastest flow (0.04 ms steps).
+  // an equation of state needs a sound speed ten times the fastest flow (0.04 ms steps). The
+  // CFL takes relative speeds: the fastest blood is drops falling clear of the arm into open
+  // space, and blood on the skin or on scab counts its speed against the skin.
   return {
       {"skin", {{"shape", "forearm"}}},
       {"fluid",
@@ -24,7 +26,7 @@ nlohmann::json DefaultSceneJson() {
       {"hardening", {{"enabled", true}, {"time_scale", 200.0}}},
       {"surface", {{"enabled", true}}},
       {"gravity", {0.0, -9.81, 0.0}},
-      {"time", {{"duration", 5.0}, {"fps", 30.0}}},
+      {"time", {{"duration", 5.0}, {"fps", 30.0}, {"cfl_speed", "relative"}}},
   };
 }
 

@@ -200,13 +200,15 @@ std::vector<ParamSpec> MakeTable() {
       Live({"/time/cfl", T::kNumber, 0.4, "", 0.01, 10.0, {},
             "Courant number: dt ≤ cfl·spacing/(c + v_max) (dfsph: spacing/v_max). Above 1 is "
             "for stability studies."}),
-      Live({"/time/cfl_speed", T::kString, "relative", "", 0, 0, {"relative", "absolute"},
-            "The v_max of the CFL. relative: each particle's speed against its neighbours, and "
-            "its own speed where it could reach the skin's or a wall's kernel support within "
-            "max_dt (SPH's forces depend on relative motion only, so a drop falling clear of "
-            "everything steps as long as its inner motion allows; with an equation of state only "
-            "where the flow exceeds a tenth of the sound speed); absolute: the fastest "
-            "particle's speed, as most SPH codes take it."}),
+      Live({"/time/cfl_speed", T::kString, "absolute", "", 0, 0, {"absolute", "relative"},
+            "The v_max of the CFL. absolute: the fastest particle's speed, as most SPH codes take "
+            "it. relative: each particle's speed against its neighbours, and its own speed where "
+            "it could reach the skin's or a wall's kernel support within max_dt (SPH's forces "
+            "depend on relative motion only, so a drop falling clear of everything steps as long "
+            "as its inner motion allows; with an equation of state only where the flow exceeds a "
+            "tenth of the sound speed). Not for scenes where separate bodies of fluid meet: two "
+            "that approach from farther than h apart do not see each other until they are "
+            "neighbours."}),
       Live({"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."}),
   };
 }

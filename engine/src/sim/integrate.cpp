@@ -104,8 +104,9 @@ void Integrate::Run(SimState& s) {
           return Extremes{std::max(a.v2, b.v2), std::max(a.a2, b.a2)};
         });
   };
-  // The particles' own speeds first. A relative speed is at most twice the fastest (against the
-  // walls, plus their speed): where even that leaves the CFL above the other limits (a dam break
+  // The particles' own speeds first. A relative speed is at most twice the fastest (the bound adds
+  // the walls' own speed, though their faces move along themselves and only the normal speed is
+  // counted against them): where even that leaves the CFL above the other limits (a dam break
   // at max_dt) the pass over the pairs would change nothing. With an equation of state the sound
   // speed dominates: where dropping the flow speed altogether would lengthen the step by less
   // than kRelativeGain, the own speeds set it too.

@@ -35,8 +35,8 @@ struct CellIndex {
   std::unordered_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>> ranges;
 
   CellIndex(const std::vector<Eigen::Vector3d>& pos, const std::vector<float>& hard, double c) : cell(c) {
-    // By cell, then by position: a cell's particles sum in the same order whatever their indices
-    // (the store's order changes), so the same particles give the same φ to the bit.
+    // By cell, then by position and hardening: a cell's particles sum in the same order whatever
+    // their indices (the store's order changes), so the same particles give the same φ to the bit.
     struct Keyed {
       std::uint64_t cell, xy, z;
       std::uint32_t i;
@@ -49,7 +49,9 @@ struct CellIndex {
       const Eigen::Vector3f p = pos[i].cast<float>();
       keyed[i] = {detail::PackKey({Floor(pos[i].x() / cell), Floor(pos[i].y() / cell), Floor(pos[i].z() / cell)}),
                   std::uint64_t{std::bit_cast<std::uint32_t>(p.x())} << 32 | std::bit_cast<std::uint32_t>(p.y()),
-                  std::bit_cast<std::uint32_t>(p.z()), static_cast<std::uint32_t>(i)};
+                  std::uint64_t{std::bit_cast<std::uint32_t>(p.z())} << 32 |
+                      std::bit_cast<std::uint32_t>(hard.empty() ? 0.0f : hard[i]),
+                  static_cast<std::uint32_t>(i)};
     });
     tbb::parallel_sort(keyed.begin(), keyed.end());
     x.resize(pos.size());

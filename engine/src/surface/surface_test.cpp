@@ -165,9 +165,9 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
     EXPECT_GT(cache.Reused(), cache.Bricks() / 2) << frame;  // the far end of the slab
     EXPECT_LT(cache.Reused(), cache.Bricks()) << frame;      // the blob's bricks are new
   }
-  // Other options: nothing is reused.
+  // Another radius (the same bricks, the same particles): nothing is reused.
   SurfaceOptions coarse = o;
-  coarse.voxel = dx;
+  coarse.radius = 0.8 * dx;
   ExpectSameMesh(ExtractSurface(x, hard, coarse, nullptr, &cache), ExtractSurface(x, hard, coarse));
   EXPECT_EQ(cache.Reused(), 0u);
 }
