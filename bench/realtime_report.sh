@@ -2,11 +2,12 @@
 # The default scene against real time: runs the built-in knife cut (DFSPH, implicit viscosity,
 # the blood surface meshed at 30 fps, nothing written but the stats) for DURATION simulated
 # seconds and writes, per simulated second, the particles on the skin, how many of them are scab,
-# the wall time and the real-time factor to docs/data/realtime.csv, drawn against the particle
-# count in docs/images/realtime.png.
+# the wall time of its frames (stepping, meshing and the frame's figures: frame_wall_time) and the
+# real-time factor to docs/data/realtime.csv, drawn against the particle count in
+# docs/images/realtime.png.
 #   bench/realtime_report.sh [DURATION] [BLEEDSIM] [THREADS]
-# DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2. About as long
-# as DURATION here.
+# DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2. About 90 s
+# simulated take 8 minutes here.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 duration="${1:-90}"
@@ -27,7 +28,7 @@ print("second,particles,congealed,moving,steps,wall_s,realtime_factor,dt_mean_ms
 fps = 30
 for second in range(1, len(rows) // fps + 1):
     frames = rows[(second - 1) * fps:second * fps]
-    wall = sum(f["wall_time"] for f in frames)
+    wall = sum(f["frame_wall_time"] for f in frames)  # stepping, meshing and the frame's figures
     steps = sum(f["steps"] for f in frames)
     stage = lambda name: sum(f["stages"].get(name, 0.0) for f in frames)
     last = frames[-1]

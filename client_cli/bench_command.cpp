@@ -59,7 +59,7 @@ int BenchCommand(const BenchOptions& o) {
 
   std::map<std::string, double> stages;
   long steps = 0;
-  double wall = 0.0;
+  double wall = 0.0, frame_wall = 0.0;
   std::size_t particle_steps = 0;
   double error_sum = 0.0, error_max = 0.0;
   long frames = 0;
@@ -68,6 +68,7 @@ int BenchCommand(const BenchOptions& o) {
     const FrameStats st = sim.AdvanceFrame();
     steps += st.steps;
     wall += st.wall_time;
+    frame_wall += st.frame_wall_time;
     particle_steps += n * static_cast<std::size_t>(st.steps);
     for (const auto& [name, sec] : st.stages) stages[name] += sec;
     error_sum += st.density_error_mean;
@@ -83,7 +84,8 @@ int BenchCommand(const BenchOptions& o) {
       {"sim_s", sim.Time()},
       {"wall_s", wall},
       {"particle_steps_per_s", wall > 0 ? static_cast<double>(particle_steps) / wall : 0.0},
-      {"realtime_factor", wall > 0 ? sim.Time() / wall : 0.0},
+      {"frame_wall_s", frame_wall},
+      {"realtime_factor", frame_wall > 0 ? sim.Time() / frame_wall : 0.0},  // meshing included
       {"peak_rss_bytes", peak},
       {"rss_before_particles_bytes", rss_before},
       {"skin_field_bytes", skin_bytes},

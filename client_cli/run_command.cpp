@@ -50,7 +50,7 @@ int RunCommand(const RunOptions& o) {
   double wall = 0.0;
   for (long f = 1; f <= frames; ++f) {
     const FrameStats st = sim.AdvanceFrame();
-    wall += st.wall_time;
+    wall += st.frame_wall_time;  // stepping, meshing and the figures: what the user waits for
     nlohmann::json line = st.ToJson();
     for (const auto& w : sim.Wounds()) {
       line["wounds"].push_back({{"index", w.index}, {"active", w.active}, {"rate", w.rate},

@@ -1321,6 +1321,11 @@ components:
         wall_time:
           type: number
           description: Wall-clock seconds spent stepping the frame.
+        frame_wall_time:
+          type: number
+          description: |
+            Wall-clock seconds for the whole frame: stepping, building the blood surface and
+            these figures (what real time is measured against).
         steps:
           type: integer
           description: Time steps in the frame.

@@ -23,6 +23,7 @@ struct FrameStats {
   long frame = 0;
   double sim_time = 0.0;            ///< s
   double wall_time = 0.0;           ///< s spent stepping this frame
+  double frame_wall_time = 0.0;     ///< s for the whole frame: stepping, the surface and these stats
   long steps = 0;                   ///< steps in this frame
   double dt_min = 0.0;              ///< s
   double dt_mean = 0.0;             ///< s

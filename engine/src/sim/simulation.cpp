@@ -422,6 +422,7 @@ FrameStats Simulation::AdvanceFrame() {
   st.kinetic_energy = acc.ke;
   st.energy = acc.ke + acc.pe;
   st.max_speed = std::sqrt(acc.v2);
+  st.frame_wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return st;
 }
 
@@ -473,6 +474,7 @@ nlohmann::json FrameStats::ToJson() const {
   return {{"frame", frame},
           {"sim_time", sim_time},
           {"wall_time", wall_time},
+          {"frame_wall_time", frame_wall_time},
           {"steps", steps},
           {"dt_min", dt_min},
           {"dt_mean", dt_mean},
