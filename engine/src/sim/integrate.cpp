@@ -69,9 +69,9 @@ void Integrate::Run(SimState& s) {
           // The speed the step must resolve: against each neighbour (a frozen one is at rest)...
           const Eigen::Vector3f vi = ps.v[i].cast<float>();
           float rel2 = 0.0f;
-          s.grid.Neighbors(i).Visit([&](const auto* idx) {
-            const std::size_t m = s.grid.Neighbors(i).size();
-            for (std::size_t k = 0; k < m; ++k) {
+          const auto nb = s.grid.Neighbors(i);
+          nb.Visit([&](const auto* idx) {
+            for (std::size_t k = 0; k < nb.size(); ++k) {
               const std::size_t j = idx[k];
               const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
                                                        : Eigen::Vector3f(ps.v[j].cast<float>());
@@ -209,14 +209,15 @@ void NeighborSearch::Run(SimState& s) {
   const std::size_t n = s.ps.Size();
   // The marks, only once something is frozen (a scene without scab allocates none).
   frozen_.clear();
+  std::size_t frozen = 0;
   if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
-    bool any = false;
-    for (std::size_t i = 0; i < n && !any; ++i) any = s.IsFrozen(i);
-    if (any) {
+    for (std::size_t i = 0; i < n; ++i) frozen += s.IsFrozen(i) ? 1 : 0;
+    if (frozen > 0) {
       frozen_.resize(n);
       for (std::size_t i = 0; i < n; ++i) frozen_[i] = s.IsFrozen(i) ? 1 : 0;
     }
   }
+  s.moving = n - frozen;
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();

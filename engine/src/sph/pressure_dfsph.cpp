@@ -227,13 +227,11 @@ void PressureDfsph::Run(SimState& s) {
         return positive;
       },
       [](double a, double b) { return a + b; });
-  // The solves' means are over the moving particles: scab counted as error-free would dilute
-  // them (at 90 % scab to a tenth of the asked accuracy).
-  moving_ = 0;
-  for (std::size_t i = 0; i < n; ++i) moving_ += s.IsFrozen(i) ? 0 : 1;
   // Divergence-free solver on the velocities the last step left (Bender & Koschier alg. 2).
   if (dt <= 0) return;
-  const double count = std::max<double>(1.0, static_cast<double>(moving_));
+  // The solves' means are over the moving particles: scab counted as error-free would dilute
+  // them (at 90 % scab to a tenth of the asked accuracy).
+  const double count = std::max<double>(1.0, static_cast<double>(s.moving));
   double mean_rate = rate_sum / count;
   int iterations = 0;
   for (; iterations < max_iterations_; ++iterations) {
@@ -278,7 +276,7 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
           ps.p[i] = static_cast<float>(k * ps.rho[i] * ps.rho[i]);  // p = κρ, κ = K·ρ
           return excess;
         },
-        [](double a, double b) { return a + b; }) / std::max<double>(1.0, static_cast<double>(moving_)) / s.rho0;
+        [](double a, double b) { return a + b; }) / std::max<double>(1.0, static_cast<double>(s.moving)) / s.rho0;
     if (error < target_ && iterations > 0) break;
     Correct(s, dt);
   }

@@ -75,7 +75,6 @@ class PressureDfsph final : public Stage {
   int max_iterations_;
   bool vector_kernels_ = true;
   std::vector<double> denominator_;
-  std::size_t moving_ = 0;  // particles not frozen: the solves' means are over these
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_, vf_;
   std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]

@@ -110,16 +110,20 @@ struct ParticleField {
   const Skin* skin;
   SurfaceFieldCache::State* cache = nullptr;
 
+  using Ranges = std::vector<std::pair<std::uint32_t, std::uint32_t>>;
+
   void Evaluate(const BrickKey& origin, float* phi, float* hard) const {
+    thread_local Ranges ranges;
+    CellsInReach(origin, ranges);
     if (!cache) {
-      Compute(origin, phi, hard);
+      Compute(origin, ranges, phi, hard);
       return;
     }
     // The brick's φ depends on the particles within reach alone: the same ones, at the same
     // bits, give the same φ as last time.
     const std::uint64_t key = detail::PackKey(origin);
     std::uint64_t signature = 0;
-    ForEachCellInReach(origin, [&](std::uint32_t b, std::uint32_t e) {
+    for (const auto& [b, e] : ranges) {
       for (std::uint32_t p = b; p < e; ++p) {
         const Eigen::Vector3f& xp = cells.x[p];
         const std::uint64_t xy = std::uint64_t{std::bit_cast<std::uint32_t>(xp.x())} << 32 |
@@ -128,22 +132,22 @@ struct ParticleField {
                                  std::bit_cast<std::uint32_t>(cells.h[p]);
         signature += Mix(Mix(xy) ^ zh);
       }
-    });
+    }
     if (const auto it = cache->entries.find(key); it != cache->entries.end() && it->second.signature == signature) {
       std::memcpy(phi, it->second.phi.data(), sizeof(float) * kPoints);
       std::memcpy(hard, it->second.hard.data(), sizeof(float) * kPoints);
       return;
     }
-    Compute(origin, phi, hard);
+    Compute(origin, ranges, phi, hard);
     SurfaceFieldCache::State::Entry entry{signature, std::vector<float>(phi, phi + kPoints),
                                           std::vector<float>(hard, hard + kPoints)};
     const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
     cache->fresh.emplace_back(key, std::move(entry));
   }
 
-  // Calls fn(begin, end) for the sorted particles of each occupied cell within R of the brick.
-  template <class Fn>
-  void ForEachCellInReach(const BrickKey& origin, Fn&& fn) const {
+  // The sorted particles' ranges of the occupied cells within R of the brick.
+  void CellsInReach(const BrickKey& origin, Ranges& out) const {
+    out.clear();
     const double v = o.voxel, R = o.support;
     const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
     const Eigen::Vector3d hi = lo + Eigen::Vector3d::Constant(kBrick * v);
@@ -153,19 +157,19 @@ struct ParticleField {
       for (std::int64_t cy = c0[1]; cy <= c1[1]; ++cy) {
         for (std::int64_t cx = c0[0]; cx <= c1[0]; ++cx) {
           const auto it = cells.ranges.find(detail::PackKey({cx, cy, cz}));
-          if (it != cells.ranges.end()) fn(it->second.first, it->second.second);
+          if (it != cells.ranges.end()) out.push_back(it->second);
         }
       }
     }
   }
 
-  void Compute(const BrickKey& origin, float* phi, float* hard) const {
+  void Compute(const BrickKey& origin, const Ranges& ranges, float* phi, float* hard) const {
     const double v = o.voxel, R = o.support;
     const float inv_r2 = static_cast<float>(1.0 / (R * R));
     // Sums per point: Σw, Σw·x, Σw·h.
     std::array<float, kPoints> w{}, wx{}, wy{}, wz{}, wh{};
     const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
-    ForEachCellInReach(origin, [&](std::uint32_t b, std::uint32_t e) {
+    for (const auto& [b, e] : ranges) {
       for (std::uint32_t p = b; p < e; ++p) {
         const Eigen::Vector3f& xp = cells.x[p];
         // The brick's points within R of this particle.
@@ -196,7 +200,7 @@ struct ParticleField {
           }
         }
       }
-    });
+    }
     const float r = static_cast<float>(o.radius), far = static_cast<float>(R);
     for (int k = 0; k < kSide; ++k) {
       for (int j = 0; j < kSide; ++j) {
