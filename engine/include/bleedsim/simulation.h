@@ -97,7 +97,8 @@ class Simulation {
   double SpeedOfSound() const;      ///< m/s, the one the pressure model uses
   /// @brief Bytes the particle columns and the neighbour grid hold (capacity).
   std::size_t MemoryBytes() const;
-  /// @brief Mean number of neighbours per particle in the last grid build.
+  /// @brief Mean number of neighbours per moving particle in the last grid build (congealed scab
+  /// has no list of its own).
   double MeanNeighbors() const;
   /// @brief Names of the stages this scene assembled, in step order.
   std::vector<std::string> StageNames() const;

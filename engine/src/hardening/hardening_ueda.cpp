@@ -24,7 +24,10 @@ void HardeningUeda::Run(SimState& s) {
   // Free surface: the colour gradient (with the skin counted as wetted) is large.
   const double threshold = kSurfaceThreshold / s.h;
   ParallelFor("hardening_surface", n, [&](std::size_t i) {
-    if (s.IsDormant(i)) return;  // no fluid particle near reads it
+    if (s.IsFrozen(i)) {
+      surface_[i] = 0;  // scab is solid: not part of the blood's free surface
+      return;
+    }
     const Eigen::Vector3d grad = ColorGradient(s, i, 1.0);
     // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
     surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;

@@ -237,27 +237,8 @@ template <class CellFn, class RangesFn>
 void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive,
                          CellFn&& cell_of, RangesFn&& ranges_of) {
   const std::size_t n = x.size();
-  // With passive particles: mark the sorted places among the candidates of some active one. A
-  // passive particle within h of an active one is among its candidates, so the unmarked ones can
-  // have no active neighbour. The active ones are few: their cells are visited, not the others'.
+  // A passive particle (congealed scab) gets no list: the active ones find it among theirs.
   const bool any_passive = !passive.empty();
-  if (any_passive) {
-    near_active_.assign(n, 0);
-    place_.resize(n);
-    ParallelFor("grid_places", n, [&](std::size_t k) { place_[order_[k]] = static_cast<std::uint32_t>(k); });
-    std::array<std::int64_t, 3> last{-1, -1, -1};
-    std::array<std::array<std::uint32_t, 2>, 27> around{};
-    for (std::size_t i = 0; i < n; ++i) {
-      if (passive[i]) continue;
-      const std::array<std::int64_t, 3> c = cell_of(i);
-      if (c == last) continue;
-      last = c;
-      const int count = ranges_of(c, around);
-      for (int r = 0; r < count; ++r) {
-        std::fill(near_active_.begin() + around[r][0], near_active_.begin() + around[r][1], std::uint8_t{1});
-      }
-    }
-  }
   // Candidates stream from a copy of the positions in cell order, one array per axis.
   sx_.resize(n);
   sy_.resize(n);
@@ -297,7 +278,7 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
       const std::size_t hi = std::min(n, lo + (std::size_t{1} << kBlockShift));
       for (std::size_t i = lo; i < hi; ++i) {
         begin_[i] = static_cast<std::uint32_t>(list.size());
-        if (any_passive && passive[i] && !near_active_[place_[i]]) {
+        if (any_passive && passive[i]) {
           count_[i] = 0;
           continue;
         }
@@ -363,12 +344,16 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
     c[0] = column_of(p.x());
     return c;
   };
+  // The box of the particles with lists: a passive one (scab) outside it, by more than the
+  // candidates' reach, is no one's neighbour and stays out of the cells.
+  const bool any_passive = !passive.empty();
   using Box = std::array<std::int64_t, 6>;
-  const Box box = ParallelReduce(
-      "grid_box", n,
-      Box{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int64_t>::max(),
-          std::numeric_limits<std::int64_t>::max(), -1, -1, -1},
+  const Box none{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int64_t>::max(),
+                 std::numeric_limits<std::int64_t>::max(), -1, -1, -1};
+  Box box = ParallelReduce(
+      "grid_box", n, none,
       [&](std::size_t i) {
+        if (any_passive && passive[i]) return none;
         const auto c = cell_of(x[i]);
         return Box{c[0], c[1], c[2], c[0], c[1], c[2]};
       },
@@ -377,29 +362,46 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
         for (int k = 3; k < 6; ++k) a[k] = std::max(a[k], b[k]);
         return a;
       });
+  if (box[3] < 0) box = {0, 0, 0, 0, 0, 0};  // all passive: no lists, one cell
+  if (any_passive) {
+    // Grown by the reach of the candidates' columns (one cell and a column of rounding) and rows.
+    const std::int64_t reach[3] = {kDenseSplit + 1, 1, 1};
+    const std::int64_t top[3] = {max_column, cells_[1] - 1, cells_[2] - 1};
+    for (int a = 0; a < 3; ++a) {
+      box[a] = std::max<std::int64_t>(box[a] - reach[a], 0);
+      box[a + 3] = std::min<std::int64_t>(box[a + 3] + reach[a], top[a]);
+    }
+  }
   for (int a = 0; a < 3; ++a) {
     box_min_[a] = box[a];
     box_cells_[a] = box[a + 3] - box[a] + 1;
   }
   const std::size_t cells = static_cast<std::size_t>(box_cells_[0] * box_cells_[1] * box_cells_[2]);
-  // The array costs a pass over every cell each build: keep it within a few cells a particle.
-  if (cells > kDenseSplit * 8 * n) return false;
+  // The array costs a few passes over every cell each build and 4 bytes a cell: keep it within
+  // a few cells a particle, or within a megacell where the particles are sparse but few (the
+  // default scene's film on an arm with drops below: 50 columns a particle). Even there the
+  // passes cost less than sorting into the hash table and looking up 27 cells a cell.
+  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 20))) return false;
   // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
   // range. Stable, so the order is deterministic.
+  // Particles outside the box go to one more cell past the end, which no range reads.
   keys_.resize(n);
   ParallelFor("grid_dense_keys", n, [&](std::size_t i) {
     const auto c = cell_of(x[i]);
-    keys_[i] = static_cast<std::uint64_t>(
-        (c[0] - box_min_[0]) + box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])));
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) inside &= c[a] >= box_min_[a] && c[a] < box_min_[a] + box_cells_[a];
+    keys_[i] = inside ? static_cast<std::uint64_t>((c[0] - box_min_[0]) +
+                                                   box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])))
+                      : cells;
   });
   // Counts, their prefix sums as each cell's start, the particles placed with the starts as
   // cursors (which leaves each at its cell's end, the next one's start), then shifted back.
-  cell_start_.assign(cells + 1, 0);
+  cell_start_.assign(cells + 2, 0);
   for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i] + 1];
-  for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
+  for (std::size_t c = 0; c <= cells; ++c) cell_start_[c + 1] += cell_start_[c];
   order_.resize(n);
   for (std::size_t i = 0; i < n; ++i) order_[cell_start_[keys_[i]]++] = static_cast<std::uint32_t>(i);
-  for (std::size_t c = cells; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
+  for (std::size_t c = cells + 1; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
   cell_start_[0] = 0;
   table_.clear();  // the hash table is stale; FindCell is not used on this path
   // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.

@@ -70,9 +70,9 @@ class HashGrid {
            const std::array<AxisBoundary, 3>& boundary, double h);
 
   /// @brief Rebuilds cells and neighbour lists for positions x. A particle marked in `passive`
-  /// (a byte each; empty: none marked) gets its list only where an unmarked particle lies in its
-  /// neighbourhood of cells, and an empty one otherwise: congealed scab that no flowing blood
-  /// reaches, whose own sums nothing reads. Unmarked particles' lists are complete either way.
+  /// (a byte each; empty: none marked) gets an empty list of its own but is found in the lists of
+  /// the unmarked ones, which are complete: congealed scab, a solid whose own sums no stage
+  /// takes.
   void Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive = {});
   /// @brief Sorts particles by cell only (MortonOrder() is then valid; Neighbors() is not).
   void Sort(const std::vector<Eigen::Vector3d>& x);
@@ -134,10 +134,6 @@ class HashGrid {
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
   std::vector<float> sx_, sy_, sz_;  // positions in cell order
-  // With passive particles: per sorted place, whether some active particle has it as a candidate;
-  // per particle, its sorted place.
-  std::vector<std::uint8_t> near_active_;
-  std::vector<std::uint32_t> place_;
   // The dense path: the box of cells, each cell's first sorted place (and the end, n).
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
   std::vector<std::uint32_t> cell_start_;

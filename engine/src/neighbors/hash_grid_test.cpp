@@ -94,10 +94,10 @@ TEST(HashGrid, MatchesBruteForceAfterReorder) {
   ExpectMatchesBruteForce(grid, ps.x, h);
 }
 
-TEST(HashGrid, PassiveParticlesGetTheirListWhereAnActiveOneIsNear) {
+TEST(HashGrid, PassiveParticlesHaveNoListButAreInTheActiveOnes) {
   // A slab of passive particles (scab) with active ones (blood) over part of it, on the dense
-  // path, the hash path and a periodic one: active lists are complete; a passive particle
-  // within h of an active one has its complete list; one far from all active ones has none.
+  // path, the hash path and a periodic one: the active lists are complete, scab included; the
+  // passive particles have none of their own.
   const double h = 0.002;
   struct Case {
     Vec3 hi;
@@ -114,27 +114,22 @@ TEST(HashGrid, PassiveParticlesGetTheirListWhereAnActiveOneIsNear) {
     for (std::size_t i = 2000; i < 2300; ++i) passive[i] = 0;
     HashGrid grid(Vec3::Zero(), c.hi, c.boundary, h);
     grid.Build(x, passive);
-    std::size_t listed = 0, unlisted = 0;
+    std::size_t scab_seen = 0;
     for (std::size_t i = 0; i < x.size(); ++i) {
-      bool near_active = false;
-      std::size_t want = 0;
+      if (passive[i]) {
+        EXPECT_EQ(grid.Neighbors(i).size(), 0u) << i;
+        continue;
+      }
+      std::vector<std::uint32_t> want;
       for (std::size_t j = 0; j < x.size(); ++j) {
-        if (j == i || grid.Delta(x[i], x[j]).norm() >= h) continue;
-        ++want;
-        near_active |= passive[j] == 0;
+        if (j != i && grid.Delta(x[i], x[j]).norm() < h) want.push_back(static_cast<std::uint32_t>(j));
       }
-      const std::size_t got = grid.Neighbors(i).size();
-      if (!passive[i] || near_active) {
-        EXPECT_EQ(got, want) << i;
-        listed += passive[i];
-      } else if (got == 0) {
-        ++unlisted;
-      } else {
-        EXPECT_EQ(got, want) << i;  // a neighbour cell holds an active particle: complete too
-      }
+      std::vector<std::uint32_t> got(grid.Neighbors(i).begin(), grid.Neighbors(i).end());
+      std::sort(got.begin(), got.end());
+      EXPECT_EQ(got, want) << i;
+      for (const std::uint32_t j : got) scab_seen += passive[j];
     }
-    EXPECT_GT(listed, 100u);
-    EXPECT_GT(unlisted, 1000u);  // most of the scab lies far from the blood
+    EXPECT_GT(scab_seen, 1000u);  // the blood next to the scab finds it
   }
   // Marks that do not match the particles are refused.
   HashGrid grid(Vec3::Zero(), Vec3(0.01, 0.01, 0.01), {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);

@@ -107,10 +107,6 @@ struct SimState {
   }
   float freeze_threshold = std::numeric_limits<float>::infinity();
   std::size_t moving = 0;  // particles not frozen in this step (the neighbours stage counts them)
-  /// @brief Frozen with an empty list this step: no flowing blood is near (the neighbours stage
-  /// builds scab's lists only there), so nothing around it moves and its sums (density, colour
-  /// gradient) keep their last values; no stage needs to visit it.
-  bool IsDormant(std::size_t i) const { return IsFrozen(i) && grid.Neighbors(i).size() == 0; }
 };
 
 /// @brief One stage of the step pipeline (DESIGN §2). Stages are created by name from the scene

@@ -457,8 +457,14 @@ void Simulation::SetInterrupter(std::function<bool()> f) { impl_->interrupted = 
 
 std::size_t Simulation::MemoryBytes() const { return state_->ps.Bytes() + state_->grid.Bytes(); }
 double Simulation::MeanNeighbors() const {
-  const std::size_t n = state_->ps.Size();
-  return n ? static_cast<double>(state_->grid.PairCount()) / static_cast<double>(n) : 0.0;
+  const auto& s = *state_;
+  std::size_t pairs = 0, moving = 0;
+  for (std::size_t i = 0; i < s.ps.Size(); ++i) {
+    if (s.IsFrozen(i)) continue;
+    pairs += s.grid.Neighbors(i).size();
+    ++moving;
+  }
+  return moving ? static_cast<double>(pairs) / static_cast<double>(moving) : 0.0;
 }
 
 std::vector<std::string> Simulation::StageNames() const {

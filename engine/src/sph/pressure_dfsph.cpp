@@ -168,7 +168,7 @@ void PressureDfsph::Run(SimState& s) {
   const double rate_sum = ParallelReduce(
       "dfsph_factor", n, 0.0,
       [&](std::size_t i) {
-        if (s.IsDormant(i)) return 0.0;  // k_ = 0; no pairs; its density stays
+        if (s.IsFrozen(i)) return 0.0;  // scab: k_ = 0, no list, no pairs; its density stays
         // The density of MCG03 eq. (3) with the walls' share (DensityMueller2003, which this
         // pass replaces), and the walls' gradient sum.
         Vector3d boundary = Vector3d::Zero();

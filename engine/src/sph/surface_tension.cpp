@@ -37,7 +37,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   // Colour-field normals; the skin counts as blood in proportion to its wetting.
   normals_.resize(n);
   ParallelFor("surface_tension_normals", n, [&](std::size_t i) {
-    if (s.IsDormant(i)) return;  // no particle it acts on is near
+    if (s.IsFrozen(i)) return;  // scab is solid: it has no list and no colour normal
     normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
   });
 
@@ -53,6 +53,12 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
       // (spray) are not pulled harder than a surface.
       const double k_ij = 2.0 * s.rho0 / std::max(double(ps.rho[i]) + ps.rho[j], s.rho0);
       const Eigen::Vector3d cohesion = s.mass * Cohesion(len, s.h, c_coh, h6_coh) / len * r;
+      // Scab is a solid: it holds fresh blood by cohesion (Akinci's adhesion to a boundary) but
+      // has no free surface to straighten.
+      if (s.IsFrozen(j)) {
+        acc -= gamma * k_ij * cohesion;
+        continue;
+      }
       const Eigen::Vector3d curvature = ni - normals_[j].cast<double>();
       acc -= gamma * k_ij * (cohesion + curvature);
     }
