@@ -14,6 +14,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <mutex>
 #include <unordered_map>
 
@@ -80,8 +81,12 @@ struct SurfaceFieldCache::State {
   SurfaceOptions options;
   const Skin* skin = nullptr;
   std::unordered_map<std::uint64_t, Entry> entries;  // by the brick's origin's key
+  // The skin's clip of φ at a brick's points, −(d + skin_overlap), +∞ where the skin does not
+  // clip, NaN not yet asked: the skin does not move, so a point's query is made once.
+  std::unordered_map<std::uint64_t, std::vector<float>> clips;
   std::mutex fresh_mutex;
   std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
+  std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
   std::size_t reused = 0, bricks = 0;
 };
 
@@ -91,6 +96,7 @@ std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
 void SurfaceFieldCache::Clear() {
   state->entries.clear();
+  state->clips.clear();
   state->reused = state->bricks = 0;
 }
 
@@ -201,6 +207,21 @@ struct ParticleField {
         }
       }
     }
+    // The clip values of this brick's points: kept in the cache (this brick's entry is this
+    // thread's alone during the extraction; a new one is merged after it), else asked each time.
+    std::vector<float>* clip = nullptr;
+    thread_local std::vector<float> fresh_clip;
+    bool fresh = false;
+    if (skin && cache) {
+      const std::uint64_t key = detail::PackKey(origin);
+      if (const auto it = cache->clips.find(key); it != cache->clips.end()) {
+        clip = &it->second;
+      } else {
+        fresh_clip.assign(kPoints, std::numeric_limits<float>::quiet_NaN());
+        clip = &fresh_clip;
+        fresh = true;
+      }
+    }
     const float r = static_cast<float>(o.radius), far = static_cast<float>(R);
     for (int k = 0; k < kSide; ++k) {
       for (int j = 0; j < kSide; ++j) {
@@ -216,13 +237,21 @@ struct ParticleField {
           hard[at] = wh[at] / w[at];
           // Blood goes no farther than skin_overlap into the skin.
           if (skin && phi[at] < static_cast<float>(v)) {
-            const SkinSample q = skin->Query(p.cast<double>());
-            if (q.near && !q.on_rim) {
-              phi[at] = std::max(phi[at], static_cast<float>(-(q.distance + o.skin_overlap)));
+            float limit = clip ? (*clip)[at] : std::numeric_limits<float>::quiet_NaN();
+            if (std::isnan(limit)) {
+              const SkinSample q = skin->Query(p.cast<double>());
+              limit = q.near && !q.on_rim ? static_cast<float>(-(q.distance + o.skin_overlap))
+                                          : -std::numeric_limits<float>::infinity();
+              if (clip) (*clip)[at] = limit;
             }
+            phi[at] = std::max(phi[at], limit);
           }
         }
       }
+    }
+    if (fresh) {
+      const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+      cache->fresh_clips.emplace_back(detail::PackKey(origin), fresh_clip);
     }
   }
 };
@@ -299,6 +328,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->options = o;
     kept->skin = skin;
     kept->fresh.clear();
+    kept->fresh_clips.clear();
     kept->reused = kept->bricks = 0;
   }
   if (x.empty()) {
@@ -352,12 +382,15 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->reused = bricks.size() - kept->fresh.size();
     for (auto& [key, entry] : kept->fresh) kept->entries[key] = std::move(entry);
     kept->fresh.clear();
+    for (auto& [key, clip] : kept->fresh_clips) kept->clips.emplace(key, std::move(clip));
+    kept->fresh_clips.clear();
     std::vector<std::uint64_t> live(bricks.size());
     for (std::size_t b = 0; b < bricks.size(); ++b) {
       live[b] = detail::PackKey({bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick});
     }
     std::sort(live.begin(), live.end());
     std::erase_if(kept->entries, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
+    std::erase_if(kept->clips, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
   }
   if (o.smoothing > 0) Smooth(mesh, o.smoothing);
   return mesh;

@@ -136,40 +136,54 @@ void ExpectSameMesh(const SurfaceMesh& a, const SurfaceMesh& b) {
 }
 
 TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
-  // A slab of scab 3 cm long with a blob of blood moving at one end: the bricks that only the
-  // scab reaches are taken from the last extraction, and the mesh is the one built afresh, to
-  // the bit, whatever the particles' order.
+  // A slab of scab 3 cm long with a blob of blood moving at one end, in the air and lying on a
+  // skin (which clips φ, from the skin queries the cache keeps): the bricks that only the scab
+  // reaches are taken from the last extraction, and the mesh is the one built afresh, to the
+  // bit, whatever the particles' order.
   const double dx = 0.001;
-  const SurfaceOptions o{0.5 * dx, 0.75 * dx, 2 * dx, 2, 0.0};
-  std::vector<Eigen::Vector3d> x;
-  for (int i = 0; i < 30; ++i) {
-    for (int k = 0; k < 8; ++k) {
-      for (int j = 0; j < 2; ++j) x.emplace_back(dx * (i + 0.3), dx * (j + 0.5), dx * (k + 0.2));
+  SkinParams sp;
+  sp.enabled = true;
+  sp.shape = "plane";
+  const Skin plane(MakeSkinMesh(sp, "."), dx, 0.006);
+  for (const Skin* skin : {static_cast<const Skin*>(nullptr), &plane}) {
+    const SurfaceOptions o{0.5 * dx, 0.75 * dx, 2 * dx, 2, 0.0};
+    std::vector<Eigen::Vector3d> x;
+    for (int i = 0; i < 30; ++i) {
+      for (int k = 0; k < 8; ++k) {
+        for (int j = 0; j < 2; ++j) x.emplace_back(dx * (i + 0.3), dx * (j + 0.5), dx * (k + 0.2));
+      }
     }
+    const std::size_t scab = x.size();
+    const auto blob = Block(4, dx, Eigen::Vector3d(0.001, 0.0025, 0.002));
+    x.insert(x.end(), blob.begin(), blob.end());
+    std::vector<float> hard(x.size(), 0.0f);
+    for (std::size_t i = 0; i < scab; ++i) hard[i] = 1.0f;
+    SurfaceFieldCache cache;
+    const SurfaceMesh first = ExtractSurface(x, hard, o, skin, &cache);
+    ExpectSameMesh(first, ExtractSurface(x, hard, o, skin));
+    EXPECT_EQ(cache.Reused(), 0u);
+    // On the skin the blood stops at it (skin_overlap 0: the clip is at work); in the air the
+    // slab's underside reaches a quarter spacing below y = 0.
+    float lowest = 1.0f;
+    for (const auto& v : first.vertices) lowest = std::min(lowest, v.y());
+    if (skin) EXPECT_GT(lowest, -0.1 * dx);
+    else EXPECT_LT(lowest, -0.2 * dx);
+    for (int frame = 1; frame <= 3; ++frame) {
+      for (std::size_t i = scab; i < x.size(); ++i) x[i] += Eigen::Vector3d(0.0003, -0.0001, 0.0002);
+      // Reversed order, as after the store's sort: the same particles, other indices.
+      std::vector<Eigen::Vector3d> xr(x.rbegin(), x.rend());
+      std::vector<float> hr(hard.rbegin(), hard.rend());
+      const SurfaceMesh cached = ExtractSurface(frame % 2 ? xr : x, frame % 2 ? hr : hard, o, skin, &cache);
+      ExpectSameMesh(cached, ExtractSurface(x, hard, o, skin));
+      EXPECT_GT(cache.Reused(), cache.Bricks() / 2) << frame;  // the far end of the slab
+      EXPECT_LT(cache.Reused(), cache.Bricks()) << frame;      // the blob's bricks are new
+    }
+    // Another radius (the same bricks, the same particles): nothing is reused.
+    SurfaceOptions coarse = o;
+    coarse.radius = 0.8 * dx;
+    ExpectSameMesh(ExtractSurface(x, hard, coarse, skin, &cache), ExtractSurface(x, hard, coarse, skin));
+    EXPECT_EQ(cache.Reused(), 0u);
   }
-  const std::size_t scab = x.size();
-  const auto blob = Block(4, dx, Eigen::Vector3d(0.001, 0.0025, 0.002));
-  x.insert(x.end(), blob.begin(), blob.end());
-  std::vector<float> hard(x.size(), 0.0f);
-  for (std::size_t i = 0; i < scab; ++i) hard[i] = 1.0f;
-  SurfaceFieldCache cache;
-  ExpectSameMesh(ExtractSurface(x, hard, o, nullptr, &cache), ExtractSurface(x, hard, o));
-  EXPECT_EQ(cache.Reused(), 0u);
-  for (int frame = 1; frame <= 3; ++frame) {
-    for (std::size_t i = scab; i < x.size(); ++i) x[i] += Eigen::Vector3d(0.0003, -0.0001, 0.0002);
-    // Reversed order, as after the store's sort: the same particles, other indices.
-    std::vector<Eigen::Vector3d> xr(x.rbegin(), x.rend());
-    std::vector<float> hr(hard.rbegin(), hard.rend());
-    const SurfaceMesh cached = ExtractSurface(frame % 2 ? xr : x, frame % 2 ? hr : hard, o, nullptr, &cache);
-    ExpectSameMesh(cached, ExtractSurface(x, hard, o));
-    EXPECT_GT(cache.Reused(), cache.Bricks() / 2) << frame;  // the far end of the slab
-    EXPECT_LT(cache.Reused(), cache.Bricks()) << frame;      // the blob's bricks are new
-  }
-  // Another radius (the same bricks, the same particles): nothing is reused.
-  SurfaceOptions coarse = o;
-  coarse.radius = 0.8 * dx;
-  ExpectSameMesh(ExtractSurface(x, hard, coarse, nullptr, &cache), ExtractSurface(x, hard, coarse));
-  EXPECT_EQ(cache.Reused(), 0u);
 }
 
 TEST(Surface, BloodOnTheSkinReachesIntoItAndStops) {
