@@ -11,12 +11,14 @@ nlohmann::json DefaultSceneJson() {
   // DFSPH keeps the blood within 0.1 % of its density at steps the flow sets (about 1 ms), where
   // an equation of state needs a sound speed ten times the fastest flow (0.04 ms steps). The
   // CFL takes relative speeds: the fastest blood is drops falling clear of the arm into open
-  // space, and blood on the skin or on scab counts its speed against the skin.
+  // space, and blood on the skin or on scab counts its speed against the skin. The implicit
+  // viscosity stops at a residual of 0.1 % of the velocities (the key's default is 0.01 %;
+  // SPlisHSPlasH's for the same solver 1 %): a third fewer iterations for hardening blood.
   return {
       {"skin", {{"shape", "forearm"}}},
       {"fluid",
        {{"spacing", 0.001}, {"rest_density", 1060.0}, {"viscosity", 0.0035},
-        {"surface_tension", 0.055}, {"pressure", "dfsph"}}},
+        {"surface_tension", 0.055}, {"pressure", "dfsph"}, {"viscosity_tolerance", 1e-3}}},
       {"wounds",
        {{{"stroke", {{-0.035, 0.026, -0.012}, {-0.015, 0.029, 0.0}, {0.005, 0.029, 0.012}}},
          {"blade", "knife"},
