@@ -28,6 +28,9 @@ struct ParticleStore {
   std::vector<std::int8_t> side;         ///< +1 outside a skin, ±1 the side of an open sheet, 0 far
   std::vector<Layer> layer;
   std::vector<std::uint32_t> id;         ///< stable identity, for outputs and error messages
+  /// @brief Velocity change the implicit viscosity made in the particle's last step, m/s: the
+  /// next solve starts from v* plus it (zero for a new particle or without that solver).
+  std::vector<Eigen::Vector3f> viscous_dv;
 
   std::size_t Size() const { return x.size(); }
 
@@ -46,6 +49,7 @@ struct ParticleStore {
     fn(std::string_view("side"), side);
     fn(std::string_view("layer"), layer);
     fn(std::string_view("id"), id);
+    fn(std::string_view("viscous_dv"), viscous_dv);  // last: a version-1 state lacks it
   }
 
   template <class Fn>
@@ -54,7 +58,7 @@ struct ParticleStore {
         [&fn](std::string_view name, const auto& column) { fn(name, column); });
   }
 
-  /// @brief Grows or shrinks every column to n particles (new entries value-initialised).
+  /// @brief Grows or shrinks every column to n particles (new entries zero).
   void Resize(std::size_t n);
   /// @brief Reorders every column: new particle k is old particle order[k].
   void Permute(const std::vector<std::uint32_t>& order);

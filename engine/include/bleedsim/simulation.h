@@ -129,8 +129,9 @@ class Simulation {
   /// @brief Writes what is needed to resume this simulation exactly: time, frame and step
   /// counters, emitted/removed/bled counters, next particle id, every particle column, and each
   /// wound model's internal state (in-vivo particles, held volumes, open fractions, its
-  /// counters). Binary, little-endian, versioned with a magic header; about 100 bytes a
-  /// particle and 36 an in-vivo particle. The scene is not written: keep GetScene().resolved
+  /// counters). Binary, little-endian, versioned with a magic header (version 2; version 1, without
+  /// the viscous_dv column, is read with it zero); about 110 bytes a particle and 36 an in-vivo
+  /// particle. The scene is not written: keep GetScene().resolved
   /// beside it. Call it between steps.
   /// @code
   ///   std::ostringstream out;

@@ -1,10 +1,20 @@
 // Whole-store operations on the particle columns: resize, reorder, erase.
 #include <bleedsim/particles.h>
 
+#include <type_traits>
+
 namespace bleedsim {
 
 void ParticleStore::Resize(std::size_t n) {
-  ForEachColumn([n](std::string_view, auto& column) { column.resize(n); });
+  ForEachColumn([n](std::string_view, auto& column) {
+    const std::size_t old = column.size();
+    column.resize(n);
+    // Numbers are value-initialised to zero; Eigen's vectors are not, so zero them.
+    using T = typename std::decay_t<decltype(column)>::value_type;
+    if constexpr (!std::is_arithmetic_v<T> && !std::is_enum_v<T>) {
+      for (std::size_t k = old; k < n; ++k) column[k].setZero();
+    }
+  });
 }
 
 void ParticleStore::Permute(const std::vector<std::uint32_t>& order) {

@@ -17,9 +17,11 @@ using detail::SimState;
 
 namespace {
 
-// The header of a state stream: a magic word and the layout's version.
+// The header of a state stream: a magic word and the layout's version. Version 1 had no
+// viscous_dv column (the last): it is read with that column zero, as for new particles.
 constexpr char kStateMagic[8] = {'B', 'L', 'D', 'S', 'T', 'A', 'T', 'E'};
-constexpr std::uint32_t kStateVersion = 1;
+constexpr std::uint32_t kStateVersion = 2;
+constexpr std::uint32_t kOldestStateVersion = 1;
 
 }  // namespace
 
@@ -65,9 +67,9 @@ void Simulation::RestoreState(std::istream& in) {
     throw InputError("checkpoint: not a bleedsim state (bad magic header)");
   }
   const auto version = r.Get<std::uint32_t>("version");
-  if (version != kStateVersion) {
-    throw InputError("checkpoint: version " + std::to_string(version) +
-                     ", this engine reads version " + std::to_string(kStateVersion));
+  if (version < kOldestStateVersion || version > kStateVersion) {
+    throw InputError("checkpoint: version " + std::to_string(version) + ", this engine reads versions " +
+                     std::to_string(kOldestStateVersion) + " to " + std::to_string(kStateVersion));
   }
   const auto spacing = r.Get<double>("particle spacing");
   if (spacing != s.spacing) {
@@ -88,11 +90,16 @@ void Simulation::RestoreState(std::istream& in) {
   ParticleStore ps;
   std::uint32_t expected = 0;
   ps.ForEachColumn([&](std::string_view, const auto&) { ++expected; });
+  if (version == 1) --expected;  // no viscous_dv
   if (columns != expected) {
     throw InputError("checkpoint: has " + std::to_string(columns) +
                      " particle columns, this engine " + std::to_string(expected));
   }
   ps.ForEachColumn([&](std::string_view name, auto& column) {
+    if (version == 1 && name == "viscous_dv") {
+      column.assign(particles, {});
+      return;
+    }
     const std::string what = "column '" + std::string(name) + "'";
     const std::string given = r.GetString(what);
     if (given != name) {

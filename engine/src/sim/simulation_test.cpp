@@ -171,6 +171,29 @@ TEST(Checkpoint, GarbageOrTruncatedStreamIsRefusedAndLeavesTheSimulationAsItWas)
   EXPECT_EQ(b.Particles().x, a.Particles().x);
 }
 
+TEST(Checkpoint, AVersionOneStateIsReadWithoutTheViscousWarmStart) {
+  // Version 1 had no viscous_dv column (the last): such a state restores with it zero.
+  Simulation a(LoadScene({{"fluid", {{"viscosity", 0.5}, {"viscosity_solver", "implicit"}}},
+                          {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}}));
+  a.AdvanceFrame();
+  const auto& dv = a.Particles().viscous_dv;
+  ASSERT_TRUE(std::any_of(dv.begin(), dv.end(), [](const Eigen::Vector3f& d) { return d.norm() > 0.0f; }));
+  std::string state = Save(a);
+  const std::string name = std::string("\x0a\0\0\0", 4) + "viscous_dv";
+  const std::size_t at = state.find(name);
+  ASSERT_NE(at, std::string::npos);
+  state.erase(at, name.size() + 4 + 8 + 12 * a.Particles().Size());  // entry size, count, entries
+  state[8] = 1;  // the version
+  state[96] = static_cast<char>(state[96] - 1);  // the column count, after the 96 bytes of header
+  Simulation b(LoadScene(a.GetScene().resolved));
+  Restore(b, state);
+  EXPECT_EQ(b.Particles().x, a.Particles().x);
+  EXPECT_EQ(b.Time(), a.Time());
+  for (const auto& d : b.Particles().viscous_dv) EXPECT_EQ(d, Eigen::Vector3f::Zero());
+  b.AdvanceFrame();
+  EXPECT_GT(b.Time(), a.Time());
+}
+
 TEST(Checkpoint, WoundCountMismatchIsRefused) {
   json doc = TiltedPlane();
   doc["wounds"] = {kCut};
