@@ -394,15 +394,13 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
                                                    box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])))
                       : cells;
   });
-  // Counts, their prefix sums as each cell's start, the particles placed with the starts as
-  // cursors (which leaves each at its cell's end, the next one's start), then shifted back.
+  // Counts, their running sums as each cell's end, then the particles placed from the last
+  // with the ends as cursors, which leaves each at its cell's start (two passes over the cells).
   cell_start_.assign(cells + 2, 0);
-  for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i] + 1];
+  for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i]];
   for (std::size_t c = 0; c <= cells; ++c) cell_start_[c + 1] += cell_start_[c];
   order_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) order_[cell_start_[keys_[i]]++] = static_cast<std::uint32_t>(i);
-  for (std::size_t c = cells + 1; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
-  cell_start_[0] = 0;
+  for (std::size_t i = n; i-- > 0;) order_[--cell_start_[keys_[i]]] = static_cast<std::uint32_t>(i);
   table_.clear();  // the hash table is stale; FindCell is not used on this path
   // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.
   FillLists(
