@@ -377,11 +377,11 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
     box_cells_[a] = box[a + 3] - box[a] + 1;
   }
   const std::size_t cells = static_cast<std::size_t>(box_cells_[0] * box_cells_[1] * box_cells_[2]);
-  // The array costs a few passes over every cell each build and 4 bytes a cell: keep it within
-  // a few cells a particle, or within a megacell where the particles are sparse but few (the
-  // default scene's film on an arm with drops below: 50 columns a particle). Even there the
-  // passes cost less than sorting into the hash table and looking up 27 cells a cell.
-  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 20))) return false;
+  // The array costs two passes over every cell each build and 4 bytes a cell: keep it within a
+  // few cells a particle, or within a megabyte where the particles are sparse but few (the
+  // default scene's film on an arm with drops below: 50 columns a particle at 5,000). Even
+  // there the passes cost less than sorting into the hash table and looking up 27 cells a cell.
+  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 18))) return false;
   // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
   // range. Stable, so the order is deterministic.
   // Particles outside the box go to one more cell past the end, which no range reads.
