@@ -28,9 +28,9 @@ struct ParticleStore {
   std::vector<std::int8_t> side;         ///< +1 outside a skin, ±1 the side of an open sheet, 0 far
   std::vector<Layer> layer;
   std::vector<std::uint32_t> id;         ///< stable identity, for outputs and error messages
-  /// @brief Velocity change the implicit viscosity made in the particle's last step, m/s: the
-  /// next solve starts from v* plus it (zero for a new particle or without that solver).
-  std::vector<Eigen::Vector3f> viscous_dv;
+  /// @brief Acceleration the viscosity gave the particle in its last step, m/s² (kept by the
+  /// implicit solver only): its next solve starts from v* + dt·viscous_a. Zero for a new particle.
+  std::vector<Eigen::Vector3f> viscous_a;
 
   std::size_t Size() const { return x.size(); }
 
@@ -49,7 +49,7 @@ struct ParticleStore {
     fn(std::string_view("side"), side);
     fn(std::string_view("layer"), layer);
     fn(std::string_view("id"), id);
-    fn(std::string_view("viscous_dv"), viscous_dv);  // last: a version-1 state lacks it
+    fn(std::string_view("viscous_a"), viscous_a);  // last: a version-1 state lacks it
   }
 
   template <class Fn>

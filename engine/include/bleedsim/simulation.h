@@ -130,7 +130,7 @@ class Simulation {
   /// counters, emitted/removed/bled counters, next particle id, every particle column, and each
   /// wound model's internal state (in-vivo particles, held volumes, open fractions, its
   /// counters). Binary, little-endian, versioned with a magic header (version 2; version 1, without
-  /// the viscous_dv column, is read with it zero); about 110 bytes a particle and 36 an in-vivo
+  /// the viscous_a column, is read with it zero); about 110 bytes a particle and 36 an in-vivo
   /// particle. The scene is not written: keep GetScene().resolved
   /// beside it. Call it between steps.
   /// @code

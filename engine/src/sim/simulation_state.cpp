@@ -10,6 +10,7 @@
 #include <istream>
 #include <ostream>
 #include <string>
+#include <type_traits>
 
 namespace bleedsim {
 
@@ -18,7 +19,7 @@ using detail::SimState;
 namespace {
 
 // The header of a state stream: a magic word and the layout's version. Version 1 had no
-// viscous_dv column (the last): it is read with that column zero, as for new particles.
+// viscous_a column (the last): it is read with that column zero, as for new particles.
 constexpr char kStateMagic[8] = {'B', 'L', 'D', 'S', 'T', 'A', 'T', 'E'};
 constexpr std::uint32_t kStateVersion = 2;
 constexpr std::uint32_t kOldestStateVersion = 1;
@@ -90,15 +91,17 @@ void Simulation::RestoreState(std::istream& in) {
   ParticleStore ps;
   std::uint32_t expected = 0;
   ps.ForEachColumn([&](std::string_view, const auto&) { ++expected; });
-  if (version == 1) --expected;  // no viscous_dv
+  if (version == 1) --expected;  // no viscous_a
   if (columns != expected) {
     throw InputError("checkpoint: has " + std::to_string(columns) +
                      " particle columns, this engine " + std::to_string(expected));
   }
   ps.ForEachColumn([&](std::string_view name, auto& column) {
-    if (version == 1 && name == "viscous_dv") {
-      column.assign(particles, {});
-      return;
+    if constexpr (std::is_same_v<std::decay_t<decltype(column[0])>, Eigen::Vector3f>) {
+      if (version == 1 && name == "viscous_a") {
+        column.assign(particles, Eigen::Vector3f::Zero());
+        return;
+      }
     }
     const std::string what = "column '" + std::string(name) + "'";
     const std::string given = r.GetString(what);

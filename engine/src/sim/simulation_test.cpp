@@ -172,14 +172,15 @@ TEST(Checkpoint, GarbageOrTruncatedStreamIsRefusedAndLeavesTheSimulationAsItWas)
 }
 
 TEST(Checkpoint, AVersionOneStateIsReadWithoutTheViscousWarmStart) {
-  // Version 1 had no viscous_dv column (the last): such a state restores with it zero.
+  // Version 1 had no viscous_a column (the last): such a state restores with it zero.
   Simulation a(LoadScene({{"fluid", {{"viscosity", 0.5}, {"viscosity_solver", "implicit"}}},
                           {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}}));
   a.AdvanceFrame();
-  const auto& dv = a.Particles().viscous_dv;
+  const auto& dv = a.Particles().viscous_a;
   ASSERT_TRUE(std::any_of(dv.begin(), dv.end(), [](const Eigen::Vector3f& d) { return d.norm() > 0.0f; }));
   std::string state = Save(a);
-  const std::string name = std::string("\x0a\0\0\0", 4) + "viscous_dv";
+  const std::string column = "viscous_a";
+  const std::string name = std::string(1, static_cast<char>(column.size())) + std::string(3, '\0') + column;
   const std::size_t at = state.find(name);
   ASSERT_NE(at, std::string::npos);
   state.erase(at, name.size() + 4 + 8 + 12 * a.Particles().Size());  // entry size, count, entries
@@ -189,7 +190,7 @@ TEST(Checkpoint, AVersionOneStateIsReadWithoutTheViscousWarmStart) {
   Restore(b, state);
   EXPECT_EQ(b.Particles().x, a.Particles().x);
   EXPECT_EQ(b.Time(), a.Time());
-  for (const auto& d : b.Particles().viscous_dv) EXPECT_EQ(d, Eigen::Vector3f::Zero());
+  for (const auto& d : b.Particles().viscous_a) EXPECT_EQ(d, Eigen::Vector3f::Zero());
   b.AdvanceFrame();
   EXPECT_GT(b.Time(), a.Time());
 }

@@ -3,7 +3,7 @@
 //   a_i = 2(d + 2) Σ_j (μ_ij m / (ρ_i ρ_j)) (v_ij · x_ij) / (|x_ij|² + 0.01h²) ∇W_ij,
 // integrated backward: (I + dt·L) v' = v*, L the 3×3-block graph Laplacian of that sum (symmetric,
 // positive semi-definite), solved matrix-free by conjugate gradients with a block-Jacobi
-// preconditioner, warm-started from v* plus the change the particle's last solve made. Frozen
+// preconditioner, warm-started from v* + dt·a, a the viscous acceleration of the last step. Frozen
 // scab is a no-slip solid at rest; the skin and walls are no-slip by the explicit solver's wall
 // table (kViscNoSlip), on the diagonal.
 #include "sph/stages.h"
@@ -95,7 +95,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         lv += PairCoefficient(s, i, j, r) * r * r.dot(b_[i] - vj);
       }
       ps.v[i] = b_[i] - dt * lv;
-      ps.viscous_dv[i] = (-dt * lv).cast<float>();  // where a backward solve takes over
+      ps.viscous_a[i] = (-lv).cast<float>();  // where a backward solve takes over
     });
     s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return;
@@ -166,9 +166,9 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   p_[m].setZero();
   ParallelFor("viscosity_rhs", m, [&](std::size_t a) {
     b_[a] = ps.v[moving_[a]] + dt * wall_pull_[a];
-    // From the change the last step's solve made: the viscous acceleration varies little from
-    // step to step (a third fewer iterations in the default scene than from v* alone).
-    x_[a] = b_[a] + ps.viscous_dv[moving_[a]].cast<double>();
+    // With the last step's viscous acceleration, which varies little from step to step (a
+    // third fewer iterations in the default scene than from v* alone).
+    x_[a] = b_[a] + dt * ps.viscous_a[moving_[a]].cast<double>();
   });
   apply(x_, q_);
   struct Dots {
@@ -206,7 +206,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     ++iterations;
   }
   ParallelFor("viscosity_result", m, [&](std::size_t a) {
-    ps.viscous_dv[moving_[a]] = (x_[a] - b_[a]).cast<float>();
+    ps.viscous_a[moving_[a]] = ((x_[a] - b_[a]) / dt).cast<float>();
     ps.v[moving_[a]] = x_[a];
   });
   s.viscosity_iterations = std::max(s.viscosity_iterations, iterations);
