@@ -218,6 +218,13 @@ void NeighborSearch::Run(SimState& s) {
     }
   }
   s.moving = n - frozen;
+  s.moving_index.clear();
+  if (frozen > 0) {
+    s.moving_index.reserve(s.moving);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!frozen_[i]) s.moving_index.push_back(static_cast<std::uint32_t>(i));
+    }
+  }
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();

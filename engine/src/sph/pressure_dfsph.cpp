@@ -129,8 +129,8 @@ float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
 
 void PressureDfsph::Correct(SimState& s, double dt) {
   auto& ps = s.ps;
-  ParallelFor("dfsph_correct", ps.Size(), [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;
+  ParallelFor("dfsph_correct", s.MovingCount(), [&](std::size_t a) {
+    const std::size_t i = s.MovingAt(a);
     const float ki = k_[i];
     Eigen::Vector3f dv = ki * boundary_grad_[i];
     for (std::size_t k = s.pair_offset[i], e = s.pair_offset[i + 1]; k < e; ++k) {
@@ -236,13 +236,11 @@ void PressureDfsph::Run(SimState& s) {
   int iterations = 0;
   for (; iterations < max_iterations_; ++iterations) {
     if (iterations > 0) {
+      // Over the moving particles only (the scab's k_ stays 0).
       mean_rate = ParallelReduce(
-          "dfsph_divergence", n, 0.0,
-          [&](std::size_t i) {
-            if (s.IsFrozen(i)) {
-              k_[i] = 0.0f;
-              return 0.0;
-            }
+          "dfsph_divergence", s.MovingCount(), 0.0,
+          [&](std::size_t a) {
+            const std::size_t i = s.MovingAt(a);
             const double rate = std::max(0.0f, DensityRate(s, i));
             k_[i] = static_cast<float>(rate / (dt * denominator_[i]));
             return rate;
@@ -257,19 +255,15 @@ void PressureDfsph::Run(SimState& s) {
 
 void PressureDfsph::SolveDensity(SimState& s, double dt) {
   auto& ps = s.ps;
-  const std::size_t n = ps.Size();
   const auto t0 = std::chrono::steady_clock::now();
   CopyVelocities(s);  // integration and viscosity changed them
   int iterations = 0;
   double error = 0.0;
   for (; iterations < max_iterations_; ++iterations) {
     error = ParallelReduce(
-        "dfsph_density", n, 0.0,
-        [&](std::size_t i) {
-          if (s.IsFrozen(i)) {
-            k_[i] = 0.0f;
-            return 0.0;
-          }
+        "dfsph_density", s.MovingCount(), 0.0,
+        [&](std::size_t a) {
+          const std::size_t i = s.MovingAt(a);
           const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(s, i) - s.rho0);
           const double k = excess / (dt * dt * denominator_[i]);
           k_[i] = static_cast<float>(k);
