@@ -40,7 +40,8 @@ struct SurfaceOptions {
 
 /// @brief φ and hardening of the bricks of one extraction, kept for the next: a brick whose
 /// particles within reach are the same, bit for bit (scab that has stopped), is not evaluated
-/// again. Holds about 6 KB a brick; one per stream of frames, used by one extraction at a time.
+/// again; on a skin it also keeps the skin's clip of each point, asked once. Holds about 6 KB a
+/// brick (9 KB on a skin); one per stream of frames, used by one extraction at a time.
 class SurfaceFieldCache {
  public:
   SurfaceFieldCache();

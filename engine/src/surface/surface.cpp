@@ -81,7 +81,7 @@ struct SurfaceFieldCache::State {
   SurfaceOptions options;
   const Skin* skin = nullptr;
   std::unordered_map<std::uint64_t, Entry> entries;  // by the brick's origin's key
-  // The skin's clip of φ at a brick's points, −(d + skin_overlap), +∞ where the skin does not
+  // The skin's clip of φ at a brick's points, −(d + skin_overlap), −∞ where the skin does not
   // clip, NaN not yet asked: the skin does not move, so a point's query is made once.
   std::unordered_map<std::uint64_t, std::vector<float>> clips;
   std::mutex fresh_mutex;
