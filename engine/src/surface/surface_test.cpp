@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <numbers>
 
 namespace bleedsim {
@@ -83,6 +84,14 @@ TEST(Surface, MarchingCubesOnASphereIsClosedWithItsAreaAndVolume) {
             << " %, volume " << 100 * (m.Volume() / volume - 1) << " %\n";
 }
 
+// The built-in plane skin (y = 0) with a field of voxel dx and a 6 mm band.
+std::unique_ptr<const Skin> PlaneSkin(double dx) {
+  SkinParams sp;
+  sp.enabled = true;
+  sp.shape = "plane";
+  return std::make_unique<const Skin>(MakeSkinMesh(sp, "."), dx, 0.006);
+}
+
 std::vector<Eigen::Vector3d> Block(int n, double dx, const Eigen::Vector3d& corner) {
   std::vector<Eigen::Vector3d> x;
   for (int k = 0; k < n; ++k) {
@@ -141,11 +150,8 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
   // reaches are taken from the last extraction, and the mesh is the one built afresh, to the
   // bit, whatever the particles' order.
   const double dx = 0.001;
-  SkinParams sp;
-  sp.enabled = true;
-  sp.shape = "plane";
-  const Skin plane(MakeSkinMesh(sp, "."), dx, 0.006);
-  for (const Skin* skin : {static_cast<const Skin*>(nullptr), &plane}) {
+  const auto plane = PlaneSkin(dx);
+  for (const Skin* skin : {static_cast<const Skin*>(nullptr), plane.get()}) {
     const SurfaceOptions o{0.5 * dx, 0.75 * dx, 2 * dx, 2, 0.0};
     std::vector<Eigen::Vector3d> x;
     for (int i = 0; i < 30; ++i) {
@@ -188,10 +194,8 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
 
 TEST(Surface, BloodOnTheSkinReachesIntoItAndStops) {
   const double dx = 0.001;
-  SkinParams sp;
-  sp.enabled = true;
-  sp.shape = "plane";
-  const Skin skin(MakeSkinMesh(sp, "."), dx, 0.006);
+  const auto plane = PlaneSkin(dx);
+  const Skin& skin = *plane;
   // A film one particle thick, half a spacing above the plane, as the skin holds it.
   std::vector<Eigen::Vector3d> x;
   for (int i = 0; i < 10; ++i) {
