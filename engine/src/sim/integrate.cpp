@@ -207,24 +207,22 @@ void NeighborSearch::Run(SimState& s) {
     s.ps.Permute(s.grid.MortonOrder());
   }
   const std::size_t n = s.ps.Size();
-  // The marks, only once something is frozen (a scene without scab allocates none).
+  // The moving particles' indices and the frozen marks, only once something is frozen (a scene
+  // without scab keeps neither).
   frozen_.clear();
-  std::size_t frozen = 0;
-  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
-    for (std::size_t i = 0; i < n; ++i) frozen += s.IsFrozen(i) ? 1 : 0;
-    if (frozen > 0) {
-      frozen_.resize(n);
-      for (std::size_t i = 0; i < n; ++i) frozen_[i] = s.IsFrozen(i) ? 1 : 0;
-    }
-  }
-  s.moving = n - frozen;
   s.moving_index.clear();
-  if (frozen > 0) {
-    s.moving_index.reserve(s.moving);
+  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
     for (std::size_t i = 0; i < n; ++i) {
-      if (!frozen_[i]) s.moving_index.push_back(static_cast<std::uint32_t>(i));
+      if (!s.IsFrozen(i)) s.moving_index.push_back(static_cast<std::uint32_t>(i));
+    }
+    if (s.moving_index.size() < n) {
+      frozen_.assign(n, 1);
+      for (const std::uint32_t i : s.moving_index) frozen_[i] = 0;
+    } else {
+      s.moving_index.clear();
     }
   }
+  s.moving = s.MovingCount();
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();

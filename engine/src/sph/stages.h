@@ -113,7 +113,6 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<Eigen::Vector3d> wall_pull_;
   std::vector<Eigen::Matrix3f> precond_;
   std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
-  std::vector<std::uint32_t> moving_;       // the unknowns: particles that are not frozen
   std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: the zero slot)
   std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij

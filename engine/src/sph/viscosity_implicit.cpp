@@ -100,24 +100,16 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return;
   }
-  // The unknowns are the moving particles' velocities; frozen scab is held at rest by a slot
-  // that stays 0, the last one.
-  moving_.clear();
-  slot_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (s.IsFrozen(i)) continue;
-    slot_[i] = static_cast<std::uint32_t>(moving_.size());
-    moving_.push_back(static_cast<std::uint32_t>(i));
-  }
-  const std::size_t m = moving_.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    if (s.IsFrozen(i)) slot_[i] = static_cast<std::uint32_t>(m);
-  }
+  // The unknowns are the moving particles' velocities (the neighbours stage's list); frozen
+  // scab is held at rest by a slot that stays 0, the last one.
+  const std::size_t m = s.MovingCount();
+  slot_.assign(n, static_cast<std::uint32_t>(m));
+  for (std::size_t a = 0; a < m; ++a) slot_[s.MovingAt(a)] = static_cast<std::uint32_t>(a);
   // The pairs' dt·c_ij·x_ij (as √(dt·c)·x_ij, so the block is its outer product), stored once
   // per solve: every CG iteration reuses them.
   offset_.resize(m + 1);
   offset_[0] = 0;
-  for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(moving_[a]).size();
+  for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(s.MovingAt(a)).size();
   pair_.resize(offset_[m]);
   pair_j_.resize(offset_[m]);
   // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction.
@@ -125,7 +117,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   wall_pull_.resize(m);
   precond_.resize(m);
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
-    const std::size_t i = moving_[a];
+    const std::size_t i = s.MovingAt(a);
     wall_[a] = WallFriction(s, i, wall_pull_[a]);
     Matrix3d block = Matrix3d::Identity() * (1.0 + dt * wall_[a]);
     std::size_t k = offset_[a];
@@ -165,10 +157,10 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   x_[m].setZero();
   p_[m].setZero();
   ParallelFor("viscosity_rhs", m, [&](std::size_t a) {
-    b_[a] = ps.v[moving_[a]] + dt * wall_pull_[a];
+    b_[a] = ps.v[s.MovingAt(a)] + dt * wall_pull_[a];
     // With the last step's viscous acceleration, which varies little from step to step (a
     // third fewer iterations in the default scene than from v* alone).
-    x_[a] = b_[a] + dt * ps.viscous_a[moving_[a]].cast<double>();
+    x_[a] = b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>();
   });
   apply(x_, q_);
   struct Dots {
@@ -206,8 +198,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     ++iterations;
   }
   ParallelFor("viscosity_result", m, [&](std::size_t a) {
-    ps.viscous_a[moving_[a]] = ((x_[a] - b_[a]) / dt).cast<float>();
-    ps.v[moving_[a]] = x_[a];
+    ps.viscous_a[s.MovingAt(a)] = ((x_[a] - b_[a]) / dt).cast<float>();
+    ps.v[s.MovingAt(a)] = x_[a];
   });
   s.viscosity_iterations = std::max(s.viscosity_iterations, iterations);
   s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
