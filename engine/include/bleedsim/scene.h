@@ -114,10 +114,12 @@ struct TimeParams {
   double duration = 5.0;           ///< s
   double fps = 30.0;               ///< frames per second
   double cfl = 0.4;
-  /// The CFL's speed: each particle's own (false), or its speed against its neighbours and,
-  /// within reach, the skin and the walls (true: a drop falling clear of everything takes long
-  /// steps; bodies of fluid approaching from beyond h do not see each other).
-  bool cfl_relative = false;
+  /// The CFL's speed (`cfl_speed`): each particle's own; its speed against its neighbours and,
+  /// within reach, the skin and the walls (a drop falling clear of everything takes long steps;
+  /// bodies of fluid approaching from beyond h do not see each other); or of that only the part
+  /// that closes a gap (pairs and boundaries that part or slide past each other set no step).
+  enum class CflSpeed { kAbsolute, kRelative, kApproach };
+  CflSpeed cfl_speed = CflSpeed::kAbsolute;
   double max_dt = 0.002;           ///< s
 };
 

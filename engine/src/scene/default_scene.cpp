@@ -28,7 +28,7 @@ nlohmann::json DefaultSceneJson() {
       {"hardening", {{"enabled", true}, {"time_scale", 200.0}}},
       {"surface", {{"enabled", true}}},
       {"gravity", {0.0, -9.81, 0.0}},
-      {"time", {{"duration", 5.0}, {"fps", 30.0}, {"cfl_speed", "relative"}}},
+      {"time", {{"duration", 5.0}, {"fps", 30.0}, {"cfl_speed", "approach"}}},
   };
 }
 

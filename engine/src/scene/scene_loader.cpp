@@ -408,7 +408,10 @@ Scene LoadScene(const json& doc, const std::string& base_dir) {
   s.time.duration = tm["duration"].get<double>();
   s.time.fps = tm["fps"].get<double>();
   s.time.cfl = tm["cfl"].get<double>();
-  s.time.cfl_relative = tm["cfl_speed"].get<std::string>() == "relative";
+  const std::string cfl_speed = tm["cfl_speed"].get<std::string>();
+  s.time.cfl_speed = cfl_speed == "relative"   ? TimeParams::CflSpeed::kRelative
+                     : cfl_speed == "approach" ? TimeParams::CflSpeed::kApproach
+                                               : TimeParams::CflSpeed::kAbsolute;
   s.time.max_dt = tm["max_dt"].get<double>();
   return s;
 }

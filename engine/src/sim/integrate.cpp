@@ -54,7 +54,9 @@ void Integrate::Run(SimState& s) {
     double v2 = 0, a2 = 0;
   };
   const auto& dom = s.scene.domain;
-  const bool relative = s.scene.time.cfl_relative;
+  using CflSpeed = TimeParams::CflSpeed;
+  const bool relative = s.scene.time.cfl_speed != CflSpeed::kAbsolute;
+  const bool approach = s.scene.time.cfl_speed == CflSpeed::kApproach;
   const double max_dt = s.scene.time.max_dt;
   const double skin_voxel = s.scene.skin.voxel > 0 ? s.scene.skin.voxel : s.h;
   const double tangential_weight = std::min(1.0, s.spacing / skin_voxel);
@@ -66,7 +68,8 @@ void Integrate::Run(SimState& s) {
           const double a2 = double((ps.a[i] + g).squaredNorm());
           const double own2 = ps.v[i].squaredNorm();
           if (!against) return Extremes{own2, a2};
-          // The speed the step must resolve: against each neighbour (a frozen one is at rest)...
+          // The speed the step must resolve: against each neighbour (a frozen one is at rest),
+          // or only the speed at which the pair closes (Monaghan 1997's w_ij = v_ij·x̂_ij < 0)...
           const Eigen::Vector3f vi = ps.v[i].cast<float>();
           float rel2 = 0.0f;
           const auto nb = s.grid.Neighbors(i);
@@ -75,7 +78,15 @@ void Integrate::Run(SimState& s) {
               const std::size_t j = idx[k];
               const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
                                                        : Eigen::Vector3f(ps.v[j].cast<float>());
-              rel2 = std::max(rel2, (vi - vj).squaredNorm());
+              const Eigen::Vector3f dv = vi - vj;
+              if (!approach) {
+                rel2 = std::max(rel2, dv.squaredNorm());
+                continue;
+              }
+              const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
+              const float w = dv.dot(r);
+              const float r2 = r.squaredNorm();
+              if (w < 0.0f && r2 > 0.0f) rel2 = std::max(rel2, w * w / r2);
             }
           });
           double v2 = rel2;
@@ -88,15 +99,18 @@ void Integrate::Run(SimState& s) {
           if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
             v2 = std::max(v2, own2);  // farther than the band: no normal at hand
           } else if (s.skin && ps.skin_d[i] < reach) {
-            const double vn = std::abs(ps.v[i].dot(ps.skin_n[i].cast<double>()));
-            const double vt = std::sqrt(std::max(0.0, own2 - vn * vn)) * tangential_weight;
+            // skin_n points from the skin to the particle: a negative normal speed approaches.
+            const double vn_signed = ps.v[i].dot(ps.skin_n[i].cast<double>());
+            const double vt = std::sqrt(std::max(0.0, own2 - vn_signed * vn_signed)) * tangential_weight;
+            const double vn = approach ? std::max(0.0, -vn_signed) : std::abs(vn_signed);
             v2 = std::max(v2, std::max(vn * vn, vt * vt));
           }
           for (int a = 0; a < 3 && s.any_wall; ++a) {
             if (dom.boundary[a] != AxisBoundary::kWall) continue;
-            if (ps.x[i][a] - dom.min[a] < reach || dom.max[a] - ps.x[i][a] < reach) {
-              v2 = std::max(v2, ps.v[i][a] * ps.v[i][a]);  // the faces move along themselves only
-            }
+            // The faces move along themselves only: the normal speed counts (toward the face).
+            const double va = ps.v[i][a];
+            if (ps.x[i][a] - dom.min[a] < reach && (!approach || va < 0)) v2 = std::max(v2, va * va);
+            if (dom.max[a] - ps.x[i][a] < reach && (!approach || va > 0)) v2 = std::max(v2, va * va);
           }
           return Extremes{v2, a2};
         },

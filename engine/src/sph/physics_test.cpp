@@ -183,6 +183,45 @@ TEST(TimeStep, TheSkinCountsTheNormalSpeedAndHalfTheSlidingSpeed) {
   EXPECT_NEAR(MovingCube("relative", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 1.5, 1e-9);
 }
 
+// Two 4 mm cubes of blood side by side along x, moving at ±3 m/s: the first step's dt.
+double FirstStepOfTwoCubes(const std::string& cfl_speed, double speed) {
+  auto cube = [](double x0, double vx) {
+    return json{{"min", {x0, 0.0, -0.002}}, {"max", {x0 + 0.004, 0.004, 0.002}}, {"velocity", {vx, 0, 0}}};
+  };
+  // No viscosity: its force on the velocity jump between the cubes would set the step instead.
+  const json doc = {{"fluid", {{"surface_tension", 0.0}, {"viscosity", 0.0}, {"pressure", "dfsph"}}},
+                    {"gravity", {0, 0, 0}},
+                    {"time", {{"fps", 100.0}, {"cfl_speed", cfl_speed}}},
+                    {"blocks", {cube(-0.004, -speed), cube(0.0, speed)}}};
+  Simulation sim(LoadScene(doc));
+  sim.Step(1.0);
+  return sim.Time();
+}
+
+TEST(TimeStep, TheApproachSpeedCountsOnlyPairsThatClose) {
+  const double max_dt = 0.002, cfl_dt = 0.4 * 0.001 / 6.0;  // 3 m/s each way: 6 m/s between
+  // Parting: no pair closes, so nothing but max_dt limits the step; the relative speed does.
+  EXPECT_DOUBLE_EQ(FirstStepOfTwoCubes("approach", 3.0), max_dt);
+  EXPECT_NEAR(FirstStepOfTwoCubes("relative", 3.0), cfl_dt, 1e-6 * cfl_dt);
+  // Meeting head on: the pairs across the gap close at 6 m/s along x, and both modes see it.
+  EXPECT_NEAR(FirstStepOfTwoCubes("approach", -3.0), cfl_dt, 1e-6 * cfl_dt);
+  EXPECT_NEAR(FirstStepOfTwoCubes("relative", -3.0), cfl_dt, 1e-6 * cfl_dt);
+}
+
+TEST(TimeStep, TheApproachSpeedCountsTheSkinOnlyWhenHeadingIntoIt) {
+  const json plane = {{"shape", "plane"}};
+  // Falling onto the plane from 3 mm: the full speed.
+  EXPECT_NEAR(MovingCube("approach", plane, {0, 0.003, 0}, {0, -3, 0}).first_dt, 0.4 * 0.001 / 3.0, 1e-12);
+  // Rising off it at 1 m/s from 1 mm (after the first step, which does not know the side yet):
+  // none, where the relative speed takes short steps until the cube is out of the skin's reach.
+  const FrameStats rising = MovingCube("approach", plane, {0, 0.001, 0}, {0, 1, 0}).frame;
+  const FrameStats rising_rel = MovingCube("relative", plane, {0, 0.001, 0}, {0, 1, 0}).frame;
+  EXPECT_LE(rising.steps, 5);  // max_dt, the frame's last stretch split in two
+  EXPECT_GE(rising_rel.steps, 2 * rising.steps);
+  // Sliding along it: still the tangential speed, weighted by spacing / voxel.
+  EXPECT_NEAR(MovingCube("approach", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 1.5, 1e-9);
+}
+
 TEST(Simulation, OpenDomainRemovesAndCountsLeavingParticles) {
   json doc = {{"fluid", {{"surface_tension", 0.0}}},
               {"domain", {{"min", {-0.01, -0.01, -0.01}}, {"max", {0.01, 0.01, 0.01}}}},
