@@ -40,8 +40,11 @@ struct SurfaceOptions {
 
 /// @brief φ and hardening of the bricks of one extraction, kept for the next: a brick whose
 /// particles within reach are the same, bit for bit (scab that has stopped), is not evaluated
-/// again; on a skin it also keeps the skin's clip of each point, asked once. Holds about 6 KB a
-/// brick (9 KB on a skin); one per stream of frames, used by one extraction at a time.
+/// again; where moving blood reaches still particles (blood running over scab), the still ones'
+/// share of the brick's sums is kept and only the moving blood is added anew. On a skin it also
+/// keeps the skin's clip of each point, asked once. Holds about 6 KB a brick (9 KB on a skin),
+/// and 15 KB more for a brick that both still and moving particles reach; one per stream of
+/// frames, used by one extraction at a time.
 class SurfaceFieldCache {
  public:
   SurfaceFieldCache();
@@ -64,9 +67,14 @@ class SurfaceFieldCache {
 /// @param hardening per-particle value 0 … 1 to interpolate to the vertices (may be empty).
 /// @param cache the previous extraction's bricks (same options and skin), or nullptr; the mesh is
 /// the same with or without it.
+/// @param still per particle, nonzero for one expected to stay where it is (scab), or nullptr:
+/// with a cache their share of the field is kept apart. It changes only the order of the sums:
+/// the mesh differs from the one without `still` by float rounding, and is the same with or
+/// without the cache for the same `still`.
 SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vector<float>& hardening,
                            const SurfaceOptions& options, const Skin* skin = nullptr,
-                           SurfaceFieldCache* cache = nullptr);
+                           SurfaceFieldCache* cache = nullptr,
+                           const std::vector<std::uint8_t>* still = nullptr);
 
 /// @brief The output formats of `bleedsim run --format`.
 enum class MeshFormat { kPly, kObj, kGlb, kPov };

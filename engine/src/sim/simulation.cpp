@@ -287,10 +287,18 @@ const SurfaceMesh& Simulation::BuildSurface() {
       hardening[i] = static_cast<float>(HardeningValue(s.ps.timer[i], sc.hardening));
     }
   }
+  // Scab stays put: the surface keeps its share of the field apart.
+  std::vector<std::uint8_t> still;
+  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
+    still.resize(s.ps.Size());
+    for (std::size_t i = 0; i < s.ps.Size(); ++i) still[i] = s.IsFrozen(i) ? 1 : 0;
+  }
   const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
                                sc.surface.smoothing, sc.surface.skin_overlap};
-  impl_->surface = impl_->arena.execute(
-      [&] { return ExtractSurface(s.ps.x, hardening, options, s.skin.get(), &impl_->surface_cache); });
+  impl_->surface = impl_->arena.execute([&] {
+    return ExtractSurface(s.ps.x, hardening, options, s.skin.get(), &impl_->surface_cache,
+                          still.empty() ? nullptr : &still);
+  });
   return impl_->surface;
 }
 

@@ -33,9 +33,15 @@ struct CellIndex {
   double cell;
   std::vector<Eigen::Vector3f> x;
   std::vector<float> h;
-  std::unordered_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>> ranges;
+  // The occupied cells' keys, ascending (z fastest: a row of cells along z is a run of keys and
+  // of particles), and where each one's particles start; starts has one entry more.
+  std::vector<std::uint64_t> keys;
+  std::vector<std::uint32_t> starts;
 
-  CellIndex(const std::vector<Eigen::Vector3d>& pos, const std::vector<float>& hard, double c) : cell(c) {
+  /// @param only the indices of the particles to take (nullptr: all).
+  CellIndex(const std::vector<Eigen::Vector3d>& pos, const std::vector<float>& hard, double c,
+            const std::vector<std::uint32_t>* only = nullptr)
+      : cell(c) {
     // By cell, then by position and hardening: a cell's particles sum in the same order whatever
     // their indices (the store's order changes), so the same particles give the same φ to the bit.
     struct Keyed {
@@ -45,29 +51,40 @@ struct CellIndex {
         return cell != o.cell ? cell < o.cell : xy != o.xy ? xy < o.xy : z != o.z ? z < o.z : i < o.i;
       }
     };
-    std::vector<Keyed> keyed(pos.size());
-    detail::ParallelFor("surface_cells", pos.size(), [&](std::size_t i) {
+    const std::size_t n = only ? only->size() : pos.size();
+    std::vector<Keyed> keyed(n);
+    detail::ParallelFor("surface_cells", n, [&](std::size_t k) {
+      const std::size_t i = only ? (*only)[k] : k;
       const Eigen::Vector3f p = pos[i].cast<float>();
-      keyed[i] = {detail::PackKey({Floor(pos[i].x() / cell), Floor(pos[i].y() / cell), Floor(pos[i].z() / cell)}),
+      keyed[k] = {detail::PackKey({Floor(pos[i].x() / cell), Floor(pos[i].y() / cell), Floor(pos[i].z() / cell)}),
                   std::uint64_t{std::bit_cast<std::uint32_t>(p.x())} << 32 | std::bit_cast<std::uint32_t>(p.y()),
                   std::uint64_t{std::bit_cast<std::uint32_t>(p.z())} << 32 |
                       std::bit_cast<std::uint32_t>(hard.empty() ? 0.0f : hard[i]),
                   static_cast<std::uint32_t>(i)};
     });
     tbb::parallel_sort(keyed.begin(), keyed.end());
-    x.resize(pos.size());
-    h.assign(pos.size(), 0.0f);
+    x.resize(n);
+    h.assign(n, 0.0f);
     for (std::size_t k = 0; k < keyed.size(); ++k) {
       x[k] = pos[keyed[k].i].cast<float>();
       if (!hard.empty()) h[k] = hard[keyed[k].i];
     }
-    ranges.reserve(pos.size() / 4 + 1);
-    for (std::size_t k = 0; k < keyed.size();) {
-      std::size_t e = k;
-      while (e < keyed.size() && keyed[e].cell == keyed[k].cell) ++e;
-      ranges.emplace(keyed[k].cell, std::pair{static_cast<std::uint32_t>(k), static_cast<std::uint32_t>(e)});
-      k = e;
+    for (std::size_t k = 0; k < keyed.size(); ++k) {
+      if (k == 0 || keyed[k].cell != keyed[k - 1].cell) {
+        keys.push_back(keyed[k].cell);
+        starts.push_back(static_cast<std::uint32_t>(k));
+      }
     }
+    starts.push_back(static_cast<std::uint32_t>(keyed.size()));
+  }
+
+  std::size_t Cells() const { return keys.size(); }
+
+  /// @brief The particles of the cells (cx, cy, z0 … z1): one run of the sorted particles.
+  std::pair<std::uint32_t, std::uint32_t> Row(std::int64_t cx, std::int64_t cy, std::int64_t z0, std::int64_t z1) const {
+    const auto a = std::lower_bound(keys.begin(), keys.end(), detail::PackKey({cx, cy, z0}));
+    const auto b = std::upper_bound(a, keys.end(), detail::PackKey({cx, cy, z1}));
+    return {starts[a - keys.begin()], starts[b - keys.begin()]};
   }
 };
 
@@ -81,6 +98,14 @@ struct SurfaceFieldCache::State {
   SurfaceOptions options;
   const Skin* skin = nullptr;
   std::unordered_map<std::uint64_t, Entry> entries;  // by the brick's origin's key
+  // The still particles' share of the sums of a brick that moving ones reach too: Σw, Σw·x,
+  // Σw·y, Σw·z, Σw·h at its points, one after the other, with the still set's signature.
+  struct StillSums {
+    std::uint64_t signature = 0;
+    std::vector<float> sums;
+  };
+  std::unordered_map<std::uint64_t, StillSums> still_sums;
+  std::vector<std::pair<std::uint64_t, StillSums>> fresh_still;
   // The skin's clip of φ at a brick's points, −(d + skin_overlap), −∞ where the skin does not
   // clip, NaN not yet asked: the skin does not move, so a point's query is made once.
   std::unordered_map<std::uint64_t, std::vector<float>> clips;
@@ -96,6 +121,7 @@ std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
 void SurfaceFieldCache::Clear() {
   state->entries.clear();
+  state->still_sums.clear();
   state->clips.clear();
   state->reused = state->bricks = 0;
 }
@@ -110,8 +136,12 @@ std::uint64_t Mix(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 
+// The kernel-weighted sums at a brick's points: Σw, Σw·x, Σw·y, Σw·z, Σw·h, one after the other.
+using Sums = std::array<float, 5 * kPoints>;
+
 struct ParticleField {
-  const CellIndex& cells;
+  const CellIndex& moving;
+  const CellIndex& still;  // particles the caller expects to stay put (scab); may be empty
   const SurfaceOptions& o;
   const Skin* skin;
   SurfaceFieldCache::State* cache = nullptr;
@@ -119,15 +149,52 @@ struct ParticleField {
   using Ranges = std::vector<std::pair<std::uint32_t, std::uint32_t>>;
 
   void Evaluate(const BrickKey& origin, float* phi, float* hard) const {
-    thread_local Ranges ranges;
-    CellsInReach(origin, ranges);
+    thread_local Ranges moving_ranges, still_ranges;
+    thread_local Sums sums;
+    CellsInReach(moving, origin, moving_ranges);
+    CellsInReach(still, origin, still_ranges);
+    const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * o.voxel;
     if (!cache) {
-      Compute(origin, ranges, phi, hard);
+      sums.fill(0.0f);
+      Splat(still, still_ranges, lo, sums);
+      Splat(moving, moving_ranges, lo, sums);
+      Finish(origin, lo, sums, phi, hard);
       return;
     }
     // The brick's φ depends on the particles within reach alone: the same ones, at the same
-    // bits, give the same φ as last time.
+    // bits and in the same sets, give the same φ as last time.
     const std::uint64_t key = detail::PackKey(origin);
+    const std::uint64_t still_signature = Signature(still, still_ranges);
+    const std::uint64_t signature = Mix(still_signature) ^ Signature(moving, moving_ranges);
+    if (const auto it = cache->entries.find(key); it != cache->entries.end() && it->second.signature == signature) {
+      std::memcpy(phi, it->second.phi.data(), sizeof(float) * kPoints);
+      std::memcpy(hard, it->second.hard.data(), sizeof(float) * kPoints);
+      return;
+    }
+    // Where moving blood passes over still scab, the scab's share is kept apart and taken from
+    // the last extraction while the scab within reach is the same.
+    const auto kept = still_ranges.empty() ? cache->still_sums.end() : cache->still_sums.find(key);
+    if (kept != cache->still_sums.end() && kept->second.signature == still_signature) {
+      std::copy(kept->second.sums.begin(), kept->second.sums.end(), sums.begin());
+    } else {
+      sums.fill(0.0f);
+      Splat(still, still_ranges, lo, sums);
+      if (!still_ranges.empty() && !moving_ranges.empty()) {
+        SurfaceFieldCache::State::StillSums entry{still_signature, std::vector<float>(sums.begin(), sums.end())};
+        const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+        cache->fresh_still.emplace_back(key, std::move(entry));
+      }
+    }
+    Splat(moving, moving_ranges, lo, sums);
+    Finish(origin, lo, sums, phi, hard);
+    SurfaceFieldCache::State::Entry entry{signature, std::vector<float>(phi, phi + kPoints),
+                                          std::vector<float>(hard, hard + kPoints)};
+    const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+    cache->fresh.emplace_back(key, std::move(entry));
+  }
+
+  // Order-free: a sum over the particles' mixed bits.
+  static std::uint64_t Signature(const CellIndex& cells, const Ranges& ranges) {
     std::uint64_t signature = 0;
     for (const auto& [b, e] : ranges) {
       for (std::uint32_t p = b; p < e; ++p) {
@@ -139,74 +206,82 @@ struct ParticleField {
         signature += Mix(Mix(xy) ^ zh);
       }
     }
-    if (const auto it = cache->entries.find(key); it != cache->entries.end() && it->second.signature == signature) {
-      std::memcpy(phi, it->second.phi.data(), sizeof(float) * kPoints);
-      std::memcpy(hard, it->second.hard.data(), sizeof(float) * kPoints);
-      return;
-    }
-    Compute(origin, ranges, phi, hard);
-    SurfaceFieldCache::State::Entry entry{signature, std::vector<float>(phi, phi + kPoints),
-                                          std::vector<float>(hard, hard + kPoints)};
-    const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
-    cache->fresh.emplace_back(key, std::move(entry));
+    return signature;
   }
 
-  // The sorted particles' ranges of the occupied cells within R of the brick.
-  void CellsInReach(const BrickKey& origin, Ranges& out) const {
+  // The sorted particles' runs of the occupied cells within R of the brick, a row of cells each.
+  void CellsInReach(const CellIndex& cells, const BrickKey& origin, Ranges& out) const {
     out.clear();
+    if (cells.keys.empty()) return;
     const double v = o.voxel, R = o.support;
     const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
     const Eigen::Vector3d hi = lo + Eigen::Vector3d::Constant(kBrick * v);
     const BrickKey c0 = {Floor((lo.x() - R) / cells.cell), Floor((lo.y() - R) / cells.cell), Floor((lo.z() - R) / cells.cell)};
     const BrickKey c1 = {Floor((hi.x() + R) / cells.cell), Floor((hi.y() + R) / cells.cell), Floor((hi.z() + R) / cells.cell)};
-    for (std::int64_t cz = c0[2]; cz <= c1[2]; ++cz) {
+    for (std::int64_t cx = c0[0]; cx <= c1[0]; ++cx) {
       for (std::int64_t cy = c0[1]; cy <= c1[1]; ++cy) {
-        for (std::int64_t cx = c0[0]; cx <= c1[0]; ++cx) {
-          const auto it = cells.ranges.find(detail::PackKey({cx, cy, cz}));
-          if (it != cells.ranges.end()) out.push_back(it->second);
-        }
+        const auto run = cells.Row(cx, cy, c0[2], c1[2]);
+        if (run.first < run.second) out.push_back(run);
       }
     }
   }
 
-  void Compute(const BrickKey& origin, const Ranges& ranges, float* phi, float* hard) const {
+  // Adds the particles' kernel weights to the sums at the brick's points within R of each.
+  void Splat(const CellIndex& cells, const Ranges& ranges, const Eigen::Vector3d& lo, Sums& sums) const {
+    if (ranges.empty()) return;
     const double v = o.voxel, R = o.support;
     const float inv_r2 = static_cast<float>(1.0 / (R * R));
-    // Sums per point: Σw, Σw·x, Σw·h.
-    std::array<float, kPoints> w{}, wx{}, wy{}, wz{}, wh{};
-    const Eigen::Vector3d lo = Eigen::Vector3d(double(origin[0]), double(origin[1]), double(origin[2])) * v;
+    float* w = sums.data();
+    float* wx = w + kPoints;
+    float* wy = wx + kPoints;
+    float* wz = wy + kPoints;
+    float* wh = wz + kPoints;
+    // The points' coordinates along each axis.
+    std::array<std::array<float, kSide>, 3> g;
+    for (int a = 0; a < 3; ++a) {
+      for (int i = 0; i < kSide; ++i) g[a][i] = static_cast<float>(lo[a] + i * v);
+    }
     for (const auto& [b, e] : ranges) {
       for (std::uint32_t p = b; p < e; ++p) {
         const Eigen::Vector3f& xp = cells.x[p];
-        // The brick's points within R of this particle.
         int a0[3], a1[3];
         for (int a = 0; a < 3; ++a) {
           const double rel = (double(xp[a]) - lo[a]) / v;
           a0[a] = std::max(0, static_cast<int>(std::ceil(rel - R / v)));
           a1[a] = std::min(kBrick, static_cast<int>(std::floor(rel + R / v)));
         }
+        const float hp = cells.h[p];
         for (int k = a0[2]; k <= a1[2]; ++k) {
-          const float dz = static_cast<float>(lo.z() + k * v) - xp.z();
+          const float dz = g[2][k] - xp.z();
           for (int j = a0[1]; j <= a1[1]; ++j) {
-            const float dy = static_cast<float>(lo.y() + j * v) - xp.y();
+            const float dy = g[1][j] - xp.y();
             const float dyz = dy * dy + dz * dz;
+            // Branch-free along the row, so that it vectorises: outside R the weight is 0.
+            const int row = (k * kSide + j) * kSide;
             for (int i = a0[0]; i <= a1[0]; ++i) {
-              const float dx = static_cast<float>(lo.x() + i * v) - xp.x();
-              const float s2 = (dx * dx + dyz) * inv_r2;
-              if (s2 >= 1.0f) continue;
-              const float q = 1.0f - s2;
+              const float dx = g[0][i] - xp.x();
+              const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * inv_r2);
               const float kw = q * q * q;
-              const int at = (k * kSide + j) * kSide + i;
-              w[at] += kw;
-              wx[at] += kw * xp.x();
-              wy[at] += kw * xp.y();
-              wz[at] += kw * xp.z();
-              wh[at] += kw * cells.h[p];
+              w[row + i] += kw;
+              wx[row + i] += kw * xp.x();
+              wy[row + i] += kw * xp.y();
+              wz[row + i] += kw * xp.z();
+              wh[row + i] += kw * hp;
             }
           }
         }
       }
     }
+  }
+
+  // φ and hardening from the sums, clipped by the skin.
+  void Finish(const BrickKey& origin, const Eigen::Vector3d& lo, const Sums& sums, float* phi, float* hard) const {
+    const double v = o.voxel, R = o.support;
+    const float* w = sums.data();
+    const float* wx = w + kPoints;
+    const float* wy = wx + kPoints;
+    const float* wz = wy + kPoints;
+    const float* wh = wz + kPoints;
     // The clip values of this brick's points: kept in the cache (this brick's entry is this
     // thread's alone during the extraction; a new one is merged after it), else asked each time.
     std::vector<float>* clip = nullptr;
@@ -317,7 +392,8 @@ double SurfaceMesh::Volume() const {
 }
 
 SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vector<float>& hardening,
-                           const SurfaceOptions& o, const Skin* skin, SurfaceFieldCache* cache) {
+                           const SurfaceOptions& o, const Skin* skin, SurfaceFieldCache* cache,
+                           const std::vector<std::uint8_t>* still) {
   SurfaceFieldCache::State* kept = cache ? cache->state.get() : nullptr;
   if (kept) {
     const SurfaceOptions& c = kept->options;
@@ -329,27 +405,36 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->skin = skin;
     kept->fresh.clear();
     kept->fresh_clips.clear();
+    kept->fresh_still.clear();
     kept->reused = kept->bricks = 0;
   }
   if (x.empty()) {
     if (cache) cache->Clear();
     return {};
   }
-  const CellIndex cells(x, hardening, o.support);
+  std::vector<std::uint32_t> moving_index, still_index;
+  if (still) {
+    for (std::uint32_t i = 0; i < x.size(); ++i) ((*still)[i] ? still_index : moving_index).push_back(i);
+  }
+  const CellIndex moving(x, hardening, o.support, still ? &moving_index : nullptr);
+  const CellIndex stills(x, hardening, o.support, &still_index);
   // Bricks: those the support of some cell's particles reaches.
   const double brick = kBrick * o.voxel;
   std::vector<std::uint64_t> keys;
   std::vector<BrickKey> bricks;
   {
-    std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;
-    ranges.reserve(cells.ranges.size());
-    for (const auto& [key, range] : cells.ranges) ranges.push_back(range);
+    std::vector<std::pair<const CellIndex*, std::pair<std::uint32_t, std::uint32_t>>> ranges;
+    ranges.reserve(moving.Cells() + stills.Cells());
+    for (const CellIndex* cells : {&moving, &stills}) {
+      for (std::size_t c = 0; c < cells->Cells(); ++c) ranges.emplace_back(cells, std::pair{cells->starts[c], cells->starts[c + 1]});
+    }
     std::vector<std::vector<std::uint64_t>> per(ranges.size());
     detail::ParallelFor("surface_bricks", ranges.size(), [&](std::size_t c) {
-      Eigen::Vector3f lo = cells.x[ranges[c].first], hi = lo;
-      for (std::uint32_t p = ranges[c].first; p < ranges[c].second; ++p) {
-        lo = lo.cwiseMin(cells.x[p]);
-        hi = hi.cwiseMax(cells.x[p]);
+      const auto& [cells, range] = ranges[c];
+      Eigen::Vector3f lo = cells->x[range.first], hi = lo;
+      for (std::uint32_t p = range.first; p < range.second; ++p) {
+        lo = lo.cwiseMin(cells->x[p]);
+        hi = hi.cwiseMax(cells->x[p]);
       }
       // A voxel more than the support: the far end of an edge crossing φ = 0 lies in a brick
       // of its own, which must exist for the edge's vertex.
@@ -375,7 +460,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
                         static_cast<std::int64_t>(k & 0x1FFFFF) - kBias});
     }
   }
-  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{cells, o, skin, kept});
+  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{moving, stills, o, skin, kept});
   if (kept) {
     // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
     kept->bricks = bricks.size();
@@ -384,6 +469,8 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->fresh.clear();
     for (auto& [key, clip] : kept->fresh_clips) kept->clips.emplace(key, std::move(clip));
     kept->fresh_clips.clear();
+    for (auto& [key, sums] : kept->fresh_still) kept->still_sums[key] = std::move(sums);
+    kept->fresh_still.clear();
     std::vector<std::uint64_t> live(bricks.size());
     for (std::size_t b = 0; b < bricks.size(); ++b) {
       live[b] = detail::PackKey({bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick});
@@ -391,6 +478,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     std::sort(live.begin(), live.end());
     std::erase_if(kept->entries, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
     std::erase_if(kept->clips, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
+    std::erase_if(kept->still_sums, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
   }
   if (o.smoothing > 0) Smooth(mesh, o.smoothing);
   return mesh;

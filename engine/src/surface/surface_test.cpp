@@ -184,6 +184,35 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
       EXPECT_GT(cache.Reused(), cache.Bricks() / 2) << frame;  // the far end of the slab
       EXPECT_LT(cache.Reused(), cache.Bricks()) << frame;      // the blob's bricks are new
     }
+    // Marked still, the scab's share of the field is kept apart: the mesh is the one built
+    // afresh with the same marks to the bit, and the one without marks but for float rounding,
+    // also in the frame where part of the blob stops and joins the still ones.
+    std::vector<std::uint8_t> still(x.size(), 0);
+    for (std::size_t i = 0; i < scab; ++i) still[i] = 1;
+    SurfaceFieldCache kept;
+    for (int frame = 0; frame <= 3; ++frame) {
+      if (frame == 3) {
+        for (std::size_t i = scab; i < scab + 16; ++i) still[i] = 1;
+      } else {
+        for (std::size_t i = scab; i < x.size(); ++i) {
+          if (!still[i]) x[i] += Eigen::Vector3d(0.0003, -0.0001, 0.0002);
+        }
+      }
+      std::vector<Eigen::Vector3d> xr(x.rbegin(), x.rend());
+      std::vector<float> hr(hard.rbegin(), hard.rend());
+      std::vector<std::uint8_t> sr(still.rbegin(), still.rend());
+      const SurfaceMesh cached = frame % 2 ? ExtractSurface(xr, hr, o, skin, &kept, &sr)
+                                           : ExtractSurface(x, hard, o, skin, &kept, &still);
+      ExpectSameMesh(cached, ExtractSurface(x, hard, o, skin, nullptr, &still));
+      const SurfaceMesh plain = ExtractSurface(x, hard, o, skin);
+      ASSERT_EQ(cached.triangles, plain.triangles) << frame;
+      for (std::size_t v = 0; v < plain.vertices.size(); ++v) {
+        ASSERT_LT((cached.vertices[v] - plain.vertices[v]).norm(), 1e-4 * dx) << frame;
+      }
+      if (frame > 0 && frame < 3) {
+        EXPECT_GT(kept.Reused(), kept.Bricks() / 2) << frame;
+      }
+    }
     // Another radius (the same bricks, the same particles): nothing is reused.
     SurfaceOptions coarse = o;
     coarse.radius = 0.8 * dx;
