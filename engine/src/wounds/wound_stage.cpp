@@ -203,17 +203,22 @@ void WoundModel::Advance(SimState& s, NearbyParticles& nearby) {
   if (steps_++ % kOpenInterval == 0 && s.scene.hardening.enabled) UpdateOpenFraction(s, nearby);
 
   const double crossed_before = bled_volume_ + HeldVolume();
-  // The internal model steps at its own, longer step: it waits until that much time has
-  // gathered (its blood is slow), then catches up to the present in equal substeps.
+  // The internal model steps at its own step: it waits until that much time has gathered (its
+  // blood is slow), then takes whole steps of it and keeps the rest for the next surface step,
+  // so that a surface step a little longer than its own costs one step of it, not two halves.
+  // At the wound's stop it catches up to the present in equal substeps.
   const double t0 = std::max(s.t, params_.start);
-  pending_time_ += std::max(0.0, std::min(t_end, params_.stop) - t0);
+  const double t_now = std::min(t_end, params_.stop);
+  pending_time_ += std::max(0.0, t_now - t0);
   const double dt_in = 0.3 * sigma_ / (sound_speed_ + max_speed_);
   if (pending_time_ >= dt_in || t_end >= params_.stop) {
-    const int substeps = std::max(1, static_cast<int>(std::ceil(pending_time_ / dt_in - 1e-9)));
-    const double h = pending_time_ / substeps;
-    const double t_from = std::min(t_end, params_.stop) - pending_time_;
+    const bool flush = t_end >= params_.stop;
+    const int substeps = flush ? std::max(1, static_cast<int>(std::ceil(pending_time_ / dt_in - 1e-9)))
+                               : static_cast<int>(std::floor(pending_time_ / dt_in));
+    const double h = flush ? pending_time_ / substeps : dt_in;
+    const double t_from = t_now - pending_time_;
     for (int k = 0; k < substeps; ++k) Substep(h, t_from + (k + 0.5) * h);
-    pending_time_ = 0.0;
+    pending_time_ = flush ? 0.0 : pending_time_ - substeps * h;
   }
   const double crossed = bled_volume_ + HeldVolume() - crossed_before;
   if (s.dt > 0) {
