@@ -62,9 +62,9 @@ void Integrate::Run(SimState& s) {
   const double tangential_weight = std::min(1.0, s.spacing / skin_voxel);
   auto extremes = [&](bool against) {
     return ParallelReduce(
-        "integrate_extremes", n, Extremes{},
-        [&](std::size_t i) {
-          if (s.IsFrozen(i)) return Extremes{};
+        "integrate_extremes", s.MovingCount(), Extremes{},
+        [&](std::size_t k_moving) {
+          const std::size_t i = s.MovingAt(k_moving);
           const double a2 = double((ps.a[i] + g).squaredNorm());
           const double own2 = ps.v[i].squaredNorm();
           if (!against) return Extremes{own2, a2};
@@ -76,17 +76,20 @@ void Integrate::Run(SimState& s) {
           nb.Visit([&](const auto* idx) {
             for (std::size_t k = 0; k < nb.size(); ++k) {
               const std::size_t j = idx[k];
-              const Eigen::Vector3f vj = s.IsFrozen(j) ? Eigen::Vector3f(Eigen::Vector3f::Zero())
-                                                       : Eigen::Vector3f(ps.v[j].cast<float>());
+              // A pair of moving particles is in both lists, with the same speed both ways: the
+              // lower index takes it. Frozen scab has no list of its own.
+              const bool frozen = s.IsFrozen(j);
+              if (j < i && !frozen) continue;
+              const Eigen::Vector3f vj = frozen ? Eigen::Vector3f(Eigen::Vector3f::Zero())
+                                                : Eigen::Vector3f(ps.v[j].cast<float>());
               const Eigen::Vector3f dv = vi - vj;
               if (!approach) {
                 rel2 = std::max(rel2, dv.squaredNorm());
                 continue;
               }
               const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
-              const float w = dv.dot(r);
-              const float r2 = r.squaredNorm();
-              if (w < 0.0f && r2 > 0.0f) rel2 = std::max(rel2, w * w / r2);
+              const float w = std::min(0.0f, dv.dot(r));
+              rel2 = std::max(rel2, w * w / std::max(r.squaredNorm(), 1e-30f));
             }
           });
           double v2 = rel2;
