@@ -134,8 +134,8 @@ TriangleMesh Forearm(double length, double wrist_z, double wrist_y, double elbow
   const int last = (nrings - 1) * kAround;
   for (int k = 0; k < kAround; ++k) {
     const int a = k, b = (k + 1) % kAround;
-    m.triangles.push_back({wrist, b, a});
-    m.triangles.push_back({elbow, last + a, last + b});
+    m.triangles.push_back({wrist, a, b});  // counter-clockwise from outside, as the rings'
+    m.triangles.push_back({elbow, last + b, last + a});
   }
   return m;
 }
