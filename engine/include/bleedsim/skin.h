@@ -52,6 +52,12 @@ class Skin {
   /// @brief Whether every edge has two triangles (a closed surface with an inside).
   bool IsClosed() const { return closed_; }
   double Band() const { return band_; }
+  /// @brief The most that sliding along the skin at speed v changes the distance to it, over v:
+  /// the largest sine of the angle between two faces across an edge (1 where an open sheet's
+  /// edge or a non-manifold edge is). With `closing_only`, only where sliding closes on the skin:
+  /// into a valley (on an open sheet, whose other side sees its ridges as valleys, any edge).
+  /// A plane gives 1 and 0, a convex closed skin its sharpest ridge and 0.
+  double SlideTurn(bool closing_only) const { return closing_only ? slide_valley_turn_ : slide_turn_; }
   std::size_t FieldBytes() const;
 
  private:
@@ -60,6 +66,7 @@ class Skin {
   std::vector<Eigen::Vector3d> face_normals_;
   std::vector<std::uint8_t> rim_edges_;  ///< per triangle, bit e set: edge e is a boundary edge
   bool closed_ = true;
+  double slide_turn_ = 0.0, slide_valley_turn_ = 0.0;
   double band_;
   std::unique_ptr<Field> field_;
 };

@@ -198,19 +198,21 @@ std::vector<ParamSpec> MakeTable() {
             "spacing."}),
       {"/time/fps", T::kNumber, 30.0, "1/s", 0.1, 1e4, {}, "Frames per simulated second."},
       Live({"/time/cfl", T::kNumber, 0.4, "", 0.01, 10.0, {},
-            "Courant number: dt ≤ cfl·spacing/(c + v_max) (dfsph: spacing/v_max). Above 1 is "
-            "for stability studies."}),
+            "Courant number: dt ≤ cfl·spacing/(c + v_max) (dfsph: spacing/v_max, v the velocity "
+            "after a step of the non-pressure acceleration, in place of the force limit "
+            "0.25·√(spacing/|a|) the others take). Above 1 is for stability studies."}),
       Live({"/time/cfl_speed", T::kString, "absolute", "", 0, 0, {"absolute", "relative", "approach"},
             "The v_max of the CFL. absolute: the fastest particle's speed, as most SPH codes take "
             "it. relative: each particle's speed against its neighbours, and its own speed where "
-            "it could reach the skin's or a wall's kernel support within max_dt (SPH's forces "
+            "it could reach the skin's or a wall's kernel support within max_dt (the sliding part "
+            "weighted by the sine of the skin's sharpest edge; SPH's forces "
             "depend on relative motion only, so a drop falling clear of everything steps as long "
             "as its inner motion allows; with an equation of state only where the flow exceeds a "
             "tenth of the sound speed). approach: of those speeds only the part that closes a gap, "
             "as in Monaghan's signal velocity: (v_i − v_j)·x̂_ij where a pair approaches, the "
-            "speed toward the skin or a wall (the sliding speed along the skin still counts, "
-            "weighted by spacing/voxel); a drop pinching off, or a film sliding over scab, sets no "
-            "step. Neither relative nor approach is for scenes where separate bodies of fluid "
+            "speed toward the skin or a wall, and the sliding speed along the skin only where the "
+            "skin has valleys (weighted by the sine of its sharpest one); a drop pinching off, or "
+            "a film sliding round a convex arm, sets no step. Neither relative nor approach is for scenes where separate bodies of fluid "
             "meet: two that approach from farther than h apart do not see each other until they "
             "are neighbours."}),
       Live({"/time/max_dt", T::kNumber, 0.002, "s", 1e-9, 1.0, {}, "Largest step."}),

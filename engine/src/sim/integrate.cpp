@@ -58,19 +58,28 @@ void Integrate::Run(SimState& s) {
   const bool relative = s.scene.time.cfl_speed != CflSpeed::kAbsolute;
   const bool approach = s.scene.time.cfl_speed == CflSpeed::kApproach;
   const double max_dt = s.scene.time.max_dt;
-  const double skin_voxel = s.scene.skin.voxel > 0 ? s.scene.skin.voxel : s.h;
-  const double tangential_weight = std::min(1.0, s.spacing / skin_voxel);
+  // Sliding along the skin at v changes the distance to it by at most v·SlideTurn (the sine of
+  // its sharpest edge; with the approach speed, of its sharpest valley: over a ridge or a flat
+  // face a sliding particle does not close on the skin).
+  const double tangential_weight = s.skin ? s.skin->SlideTurn(approach) : 0.0;
+  // DFSPH: the CFL takes the velocity that a step of the non-pressure acceleration leads to, as
+  // SPlisHSPlasH does for its implicit solvers, instead of the force limit 0.25·√(Δx/|a|): that
+  // limit counts adsorption's pull toward the skin, which the skin's pressure balances. The
+  // longest step the other limits allow is the step looked ahead.
+  const double ahead = implicit_pressure_ ? std::min(max_dt, s.stage_dt_limit) : 0.0;
+  const float ahead_f = static_cast<float>(ahead);
   auto extremes = [&](bool against) {
     return ParallelReduce(
         "integrate_extremes", s.MovingCount(), Extremes{},
         [&](std::size_t k_moving) {
           const std::size_t i = s.MovingAt(k_moving);
           const double a2 = double((ps.a[i] + g).squaredNorm());
-          const double own2 = ps.v[i].squaredNorm();
+          const Eigen::Vector3d vi_d = ps.v[i] + ahead * (ps.a[i] + g).cast<double>();
+          const double own2 = vi_d.squaredNorm();
           if (!against) return Extremes{own2, a2};
           // The speed the step must resolve: against each neighbour (a frozen one is at rest),
           // or only the speed at which the pair closes (Monaghan 1997's w_ij = v_ij·x̂_ij < 0)...
-          const Eigen::Vector3f vi = ps.v[i].cast<float>();
+          const Eigen::Vector3f vi = vi_d.cast<float>();
           float rel2 = 0.0f;
           const auto nb = s.grid.Neighbors(i);
           nb.Visit([&](const auto* idx) {
@@ -80,8 +89,9 @@ void Integrate::Run(SimState& s) {
               // lower index takes it. Frozen scab has no list of its own.
               const bool frozen = s.IsFrozen(j);
               if (j < i && !frozen) continue;
-              const Eigen::Vector3f vj = frozen ? Eigen::Vector3f(Eigen::Vector3f::Zero())
-                                                : Eigen::Vector3f(ps.v[j].cast<float>());
+              const Eigen::Vector3f vj =
+                  frozen ? Eigen::Vector3f(Eigen::Vector3f::Zero())
+                         : Eigen::Vector3f(ps.v[j].cast<float>() + ahead_f * (ps.a[j] + g));
               const Eigen::Vector3f dv = vi - vj;
               if (!approach) {
                 rel2 = std::max(rel2, dv.squaredNorm());
@@ -95,15 +105,15 @@ void Integrate::Run(SimState& s) {
           double v2 = rel2;
           // ...and its own against the skin and the walls where it could reach their kernel
           // support within the largest step (skin_d is the band's width when farther). A boundary
-          // at rest acts through the particle's distance to it, which the normal speed changes;
-          // sliding along the skin turns its normal no faster than the field's voxel bends.
+          // at rest acts through the particle's distance to it, which the normal speed changes,
+          // and sliding where the skin bends.
           const double own = std::sqrt(own2);
           const double reach = s.h + own * max_dt;
           if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
             v2 = std::max(v2, own2);  // farther than the band: no normal at hand
           } else if (s.skin && ps.skin_d[i] < reach) {
             // skin_n points from the skin to the particle: a negative normal speed approaches.
-            const double vn_signed = ps.v[i].dot(ps.skin_n[i].cast<double>());
+            const double vn_signed = vi_d.dot(ps.skin_n[i].cast<double>());
             const double vt = std::sqrt(std::max(0.0, own2 - vn_signed * vn_signed)) * tangential_weight;
             const double vn = approach ? std::max(0.0, -vn_signed) : std::abs(vn_signed);
             v2 = std::max(v2, std::max(vn * vn, vt * vt));
@@ -111,7 +121,7 @@ void Integrate::Run(SimState& s) {
           for (int a = 0; a < 3 && s.any_wall; ++a) {
             if (dom.boundary[a] != AxisBoundary::kWall) continue;
             // The faces move along themselves only: the normal speed counts (toward the face).
-            const double va = ps.v[i][a];
+            const double va = vi_d[a];
             if (ps.x[i][a] - dom.min[a] < reach && (!approach || va < 0)) v2 = std::max(v2, va * va);
             if (dom.max[a] - ps.x[i][a] < reach && (!approach || va > 0)) v2 = std::max(v2, va * va);
           }
@@ -134,17 +144,17 @@ void Integrate::Run(SimState& s) {
     const double bound = 2.0 * fastest + (s.any_wall ? dom.wall_velocity.norm() : 0.0);
     const double bound_signal = implicit_pressure_ ? bound : s.sound_speed + bound;
     double cap = std::min(max_dt, s.stage_dt_limit);
-    if (ex.a2 > 0) cap = std::min(cap, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
+    if (ex.a2 > 0 && !implicit_pressure_) cap = std::min(cap, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
     if (bound_signal > 0 && s.scene.time.cfl * s.spacing / bound_signal < cap) ex = extremes(true);
   }
 
   // Step: CFL on the fastest particle (relative: against what it moves through) and the sound
-  // speed, the force limit, the stages' limits.
+  // speed, the force limit (with an equation of state), the stages' limits.
   double dt = s.scene.time.max_dt;
   // CFL: on the sound speed for an equation of state; on the flow alone for DFSPH.
   const double signal = implicit_pressure_ ? std::sqrt(ex.v2) : s.sound_speed + std::sqrt(ex.v2);
   if (signal > 0) dt = std::min(dt, s.scene.time.cfl * s.spacing / signal);
-  if (ex.a2 > 0) dt = std::min(dt, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
+  if (ex.a2 > 0 && !implicit_pressure_) dt = std::min(dt, 0.25 * std::sqrt(s.spacing / std::sqrt(ex.a2)));
   dt = std::min(dt, s.stage_dt_limit);
   // Land exactly on the frame time; split the last stretch evenly rather than leave a sliver.
   const double remaining = s.t_limit - s.t;

@@ -137,11 +137,14 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
   field_->edge_pseudo.resize(nt);
   field_->across.assign(nt, {-1, -1, -1});
   closed_ = true;
+  slide_turn_ = slide_valley_turn_ = 0.0;
+  double ridge_turn = 0.0;
   for (std::size_t f = 0; f < nt; ++f) {
     const auto& t = mesh_.triangles[f];
     for (int e = 0; e < 3; ++e) {
       const auto& slot = edges[EdgeKey(t[e], t[(e + 1) % 3])];
       if (slot[0] == 1) {
+        slide_turn_ = 1.0;  // sliding off the sheet's edge, the closest point turns round it
         rim_edges_[f] |= static_cast<std::uint8_t>(1u << e);
         field_->vertex_on_rim[t[e]] = field_->vertex_on_rim[t[(e + 1) % 3]] = 1;
         closed_ = false;
@@ -151,6 +154,17 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
         const int other = slot[1] == static_cast<int>(f) ? slot[2] : slot[1];
         field_->edge_pseudo[f][e] = (face_normals_[f] + face_normals_[other]).normalized();
         if (slot[0] == 2) field_->across[f][e] = other;
+        // How fast sliding across this edge changes the distance to the skin, per unit of sliding
+        // speed: the sine of the faces' angle. Into a valley (the other face rises above this
+        // one's plane on its outside) the particle closes on the next face; over a ridge it
+        // leaves the skin behind.
+        const double turn = slot[0] == 2 ? face_normals_[f].cross(face_normals_[other]).norm() : 1.0;
+        const auto& o = mesh_.triangles[other];
+        const int apex = o[0] != t[e] && o[0] != t[(e + 1) % 3] ? o[0] : o[1] != t[e] && o[1] != t[(e + 1) % 3] ? o[1] : o[2];
+        const bool valley = face_normals_[f].dot((mesh_.vertices[apex] - mesh_.vertices[t[e]]).cast<double>()) > 0.0;
+        slide_turn_ = std::max(slide_turn_, turn);
+        if (valley || slot[0] > 2) slide_valley_turn_ = std::max(slide_valley_turn_, turn);
+        ridge_turn = std::max(ridge_turn, turn);
       }
       // Angle-weighted vertex pseudonormal.
       const Eigen::Vector3d p0 = mesh_.vertices[t[e]].cast<double>();
@@ -160,6 +174,8 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
       field_->vertex_pseudo[t[e]] += angle * face_normals_[f];
     }
   }
+  // An open sheet has blood on both sides: its ridges are valleys seen from the other one.
+  if (!closed_) slide_valley_turn_ = std::max(slide_valley_turn_, ridge_turn);
   for (auto& n : field_->vertex_pseudo) {
     if (n.norm() > 0) n.normalize();
   }

@@ -110,6 +110,43 @@ TEST(Skin, ForearmMatchesBruteForce) {
   EXPECT_GT(checked, 250);
 }
 
+TEST(Skin, SlidingTurnsByTheSharpestEdgeAndOnlyValleysClose) {
+  // A plane: flat inside, but sliding off its edge turns the closest point round it; blood on
+  // either side never closes on it by sliding.
+  const Skin plane(MakeSkinMesh(Shape("plane", {0.1, 0.1}), "."), 0.002, 0.008);
+  EXPECT_DOUBLE_EQ(plane.SlideTurn(false), 1.0);
+  EXPECT_NEAR(plane.SlideTurn(true), 0.0, 1e-6);
+  // Convex closed skins: their sharpest ridge, and no valley. The box's edges are right angles.
+  const Skin box(MakeSkinMesh(Shape("box", {0.05, 0.05, 0.05}), "."), 0.002, 0.008);
+  EXPECT_NEAR(box.SlideTurn(false), 1.0, 1e-6);
+  EXPECT_NEAR(box.SlideTurn(true), 0.0, 1e-6);
+  const Skin arm(MakeSkinMesh(Shape("forearm"), "."), 0.002, 0.008);
+  EXPECT_GT(arm.SlideTurn(false), 0.05);  // 96 faces around, 12 rings over each dome
+  EXPECT_LT(arm.SlideTurn(false), 0.2);
+  EXPECT_LT(arm.SlideTurn(true), 0.03);   // the tapering quads' diagonals, creased by about 1°
+  // An L-shaped prism, one closed mesh, with a re-entrant (valley) edge along z.
+  TriangleMesh l;
+  const float xs[6] = {0, 0.02f, 0.02f, 0.01f, 0.01f, 0}, ys[6] = {0, 0, 0.01f, 0.01f, 0.02f, 0.02f};
+  for (int k = 0; k < 2; ++k) {
+    for (int i = 0; i < 6; ++i) l.vertices.emplace_back(xs[i], ys[i], static_cast<float>(k) * 0.02f);
+  }
+  for (int i = 0; i < 6; ++i) {  // the walls, outward
+    const int j = (i + 1) % 6;
+    l.triangles.emplace_back(i, j, 6 + j);
+    l.triangles.emplace_back(i, 6 + j, 6 + i);
+  }
+  // The caps: the L as two rectangles, 0-1-2-3-... (z = 0 faces −z, z = 0.02 faces +z).
+  const int caps[4][3] = {{0, 3, 1}, {1, 3, 2}, {0, 5, 4}, {0, 4, 3}};
+  for (const auto& c : caps) {
+    l.triangles.emplace_back(c[0], c[1], c[2]);
+    l.triangles.emplace_back(6 + c[0], 6 + c[2], 6 + c[1]);
+  }
+  const Skin lshape(l, 0.002, 0.008);
+  ASSERT_TRUE(lshape.IsClosed());
+  EXPECT_NEAR(lshape.SlideTurn(true), 1.0, 1e-6);
+  EXPECT_NEAR(lshape.SlideTurn(false), 1.0, 1e-6);
+}
+
 TEST(Skin, BadMeshesAreClearErrors) {
   TriangleMesh empty;
   EXPECT_THROW(Skin(empty, 0.002, 0.008), MeshError);

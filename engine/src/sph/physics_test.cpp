@@ -175,12 +175,13 @@ TEST(TimeStep, AFallingCubeClearOfEverythingStepsByItsInnerMotion) {
   EXPECT_GE(abs.frame.steps, 70);
 }
 
-TEST(TimeStep, TheSkinCountsTheNormalSpeedAndHalfTheSlidingSpeed) {
+TEST(TimeStep, TheSkinCountsTheNormalSpeedAndTheSlidingSpeedWhereItBends) {
   const json plane = {{"shape", "plane"}};
   // Falling onto the plane from 3 mm: the full speed.
   EXPECT_NEAR(MovingCube("relative", plane, {0, 0.003, 0}, {0, -3, 0}).first_dt, 0.4 * 0.001 / 3.0, 1e-12);
-  // Sliding along it 1 mm up: the tangential speed, weighted by spacing / voxel (1 mm / 2 mm).
-  EXPECT_NEAR(MovingCube("relative", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 1.5, 1e-9);
+  // Sliding along it 1 mm up: the relative speed counts the sliding speed in full, since the
+  // sheet ends (its edge turns the closest point by a right angle).
+  EXPECT_NEAR(MovingCube("relative", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 3.0, 1e-9);
 }
 
 // Two 4 mm cubes of blood side by side along x, moving at ±3 m/s: the first step's dt.
@@ -218,8 +219,8 @@ TEST(TimeStep, TheApproachSpeedCountsTheSkinOnlyWhenHeadingIntoIt) {
   const FrameStats rising_rel = MovingCube("relative", plane, {0, 0.001, 0}, {0, 1, 0}).frame;
   EXPECT_LE(rising.steps, 5);  // max_dt, the frame's last stretch split in two
   EXPECT_GE(rising_rel.steps, 2 * rising.steps);
-  // Sliding along it: still the tangential speed, weighted by spacing / voxel.
-  EXPECT_NEAR(MovingCube("approach", plane, {0, 0.001, 0}, {3, 0, 0}).first_dt, 0.4 * 0.001 / 1.5, 1e-9);
+  // Sliding along it (after the first step): a flat sheet never closes on a sliding particle.
+  EXPECT_LE(MovingCube("approach", plane, {0, 0.001, 0}, {1, 0, 0}).frame.steps, 5);
 }
 
 TEST(Simulation, OpenDomainRemovesAndCountsLeavingParticles) {
