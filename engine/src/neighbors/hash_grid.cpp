@@ -376,23 +376,57 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
     box_min_[a] = box[a];
     box_cells_[a] = box[a + 3] - box[a] + 1;
   }
-  const std::size_t cells = static_cast<std::size_t>(box_cells_[0] * box_cells_[1] * box_cells_[2]);
-  // The array costs two passes over every cell each build and 4 bytes a cell: keep it within a
-  // few cells a particle, or within a megabyte where the particles are sparse but few (the
-  // default scene's film on an arm with drops below: 50 columns a particle at 5,000). Even
-  // there the passes cost less than sorting into the hash table and looking up 27 cells a cell.
-  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 18))) return false;
-  // Counting sort by the cell's row-major index, x fastest, so that a row's columns are one
-  // range. Stable, so the order is deterministic.
-  // Particles outside the box go to one more cell past the end, which no range reads.
+  // Rows of cells along x by (y, z); each keeps only the columns from its first occupied one to
+  // its last, so that a film on an arm with drops far below costs its rows, not its whole box.
+  const std::size_t rows = static_cast<std::size_t>(box_cells_[1] * box_cells_[2]);
+  if (rows > 16 * n && rows > (std::size_t{1} << 16)) return false;
+  // Each particle's row and column in the box, or none outside it.
+  constexpr std::uint64_t kOutside = ~std::uint64_t{0};
   keys_.resize(n);
   ParallelFor("grid_dense_keys", n, [&](std::size_t i) {
     const auto c = cell_of(x[i]);
     bool inside = true;
     for (int a = 0; a < 3; ++a) inside &= c[a] >= box_min_[a] && c[a] < box_min_[a] + box_cells_[a];
-    keys_[i] = inside ? static_cast<std::uint64_t>((c[0] - box_min_[0]) +
-                                                   box_cells_[0] * ((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])))
-                      : cells;
+    keys_[i] = inside ? static_cast<std::uint64_t>((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])) << 32 |
+                            static_cast<std::uint64_t>(c[0] - box_min_[0])
+                      : kOutside;
+  });
+  // Where the box is full enough (a block of fluid), every row spans it; else each row is cut
+  // to its occupied columns.
+  const std::size_t width = static_cast<std::size_t>(box_cells_[0]);
+  const bool full = width * rows <= kDenseSplit * 8 * n;
+  rows_full_ = full;
+  row_lo_.assign(rows, full ? 0 : std::numeric_limits<std::int32_t>::max());
+  row_hi_.assign(rows, full ? static_cast<std::int32_t>(width - 1) : -1);
+  if (!full) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (keys_[i] == kOutside) continue;
+      const std::size_t row = keys_[i] >> 32;
+      const auto col = static_cast<std::int32_t>(keys_[i] & 0xFFFFFFFFu);
+      row_lo_[row] = std::min(row_lo_[row], col);
+      row_hi_[row] = std::max(row_hi_[row], col);
+    }
+  }
+  row_offset_.resize(rows);
+  std::size_t cells = 0;
+  for (std::size_t r = 0; r < rows; ++r) {
+    row_offset_[r] = static_cast<std::uint32_t>(cells);
+    if (row_hi_[r] >= row_lo_[r]) cells += static_cast<std::size_t>(row_hi_[r] - row_lo_[r] + 1);
+  }
+  // The array costs two passes over every cell each build and 4 bytes a cell: keep it within a
+  // few cells a particle, or within a megabyte where the particles are sparse but few. Even
+  // there the passes cost less than sorting into the hash table and looking up 27 cells a cell.
+  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 18))) return false;
+  // Counting sort by the cell, x fastest in a row, so that a row's columns are one range.
+  // Stable, so the order is deterministic. Particles outside the box go to one more cell past
+  // the end, which no range reads.
+  ParallelFor("grid_dense_cells", n, [&](std::size_t i) {
+    if (keys_[i] == kOutside) {
+      keys_[i] = cells;
+      return;
+    }
+    const std::size_t row = keys_[i] >> 32;
+    keys_[i] = row_offset_[row] + ((keys_[i] & 0xFFFFFFFFu) - static_cast<std::uint64_t>(row_lo_[row]));
   });
   // Counts, their running sums as each cell's end, then the particles placed from the last
   // with the ends as cursors, which leaves each at its cell's start (two passes over the cells).
@@ -418,8 +452,20 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
         if (x1 < x0) return 0;
         for (std::int64_t z = std::max<std::int64_t>(cz - 1, 0); z <= z1; ++z) {
           for (std::int64_t y = std::max<std::int64_t>(cy - 1, 0); y <= y1; ++y) {
-            const std::int64_t row = box_cells_[0] * (y + box_cells_[1] * z);
-            const std::uint32_t b = cell_start_[row + x0], e = cell_start_[row + x1 + 1];
+            const auto row = static_cast<std::size_t>(y + box_cells_[1] * z);
+            std::uint32_t b, e;
+            if (rows_full_) {
+              const std::size_t at = row * static_cast<std::size_t>(box_cells_[0]);
+              b = cell_start_[at + x0];
+              e = cell_start_[at + x1 + 1];
+            } else {
+              const std::int64_t lo = std::max<std::int64_t>(x0, row_lo_[row]);
+              const std::int64_t hi = std::min<std::int64_t>(x1, row_hi_[row]);
+              if (hi < lo) continue;  // also an empty row
+              const std::size_t at = row_offset_[row] - static_cast<std::size_t>(row_lo_[row]);
+              b = cell_start_[at + lo];
+              e = cell_start_[at + hi + 1];
+            }
             if (e > b) ranges[nranges++] = {b, e};
           }
         }
@@ -475,7 +521,8 @@ std::size_t HashGrid::Bytes() const {
   std::size_t bytes = keys_.capacity() * 8 + (sx_.capacity() + sy_.capacity() + sz_.capacity()) * 4 +
                       order_.capacity() * 4 +
                       table_.capacity() * sizeof(Slot) + begin_.capacity() * 4 +
-                      count_.capacity() * 2 + cell_start_.capacity() * 4;
+                      count_.capacity() * 2 + cell_start_.capacity() * 4 +
+                      (row_lo_.capacity() + row_hi_.capacity() + row_offset_.capacity()) * 4;
   for (const auto& b : blocks16_) bytes += b.capacity() * 2;
   for (const auto& b : blocks32_) bytes += b.capacity() * 4;
   return bytes;

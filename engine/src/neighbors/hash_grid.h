@@ -134,8 +134,13 @@ class HashGrid {
   std::vector<std::uint64_t> keys_;  // per particle
   std::vector<std::uint32_t> order_;  // particle indices in cell order
   std::vector<float> sx_, sy_, sz_;  // positions in cell order
-  // The dense path: the box of cells, each cell's first sorted place (and the end, n).
+  // The dense path: the box of cells, and in it the rows of cells along x (by y and z), each
+  // only from its first occupied column to its last: a row's columns [lo, hi] are cells
+  // row_offset_ + (column − lo) of cell_start_, each cell's first sorted place (the end, n).
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
+  std::vector<std::int32_t> row_lo_, row_hi_;  // box columns; an empty row has lo > hi
+  std::vector<std::uint32_t> row_offset_;
+  bool rows_full_ = true;  // every row spans the box: row r starts at r·box_cells_[0]
   std::vector<std::uint32_t> cell_start_;
   struct Slot {
     std::uint64_t key;

@@ -63,6 +63,45 @@ TEST(HashGrid, SparseParticlesInAHugeDomainMatchBruteForce) {
   EXPECT_GT(grid.PairCount(), 800u);
 }
 
+TEST(HashGrid, AFilmAndFarDropsMatchBruteForce) {
+  // A thin film on a slope, 4 cm along x, and drops 3 to 5 cm below it: most rows of cells are
+  // empty or hold a short run of the film, and rows far apart hold a drop each.
+  const double h = 0.002;
+  const Vec3 lo(-0.1, -0.1, -0.1), hi(0.1, 0.1, 0.1);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Eigen::Vector3d> x;
+  for (int i = 0; i < 3000; ++i) {
+    const double px = 0.04 * u(rng), pz = 0.02 * u(rng);
+    x.emplace_back(px, 0.3 * px + 0.002 * u(rng), pz);
+  }
+  for (int d = 0; d < 6; ++d) {
+    const Eigen::Vector3d c(0.007 * d, -0.03 - 0.004 * d, 0.003 * d);
+    for (int i = 0; i < 30; ++i) x.push_back(c + 0.0015 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+  }
+  HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+  grid.Build(x);
+  ExpectMatchesBruteForce(grid, x, h);
+  // And with the film's lower half passive (scab), which keeps no list but is in the others'.
+  std::vector<std::uint8_t> passive(x.size(), 0);
+  for (std::size_t i = 0; i < 3000; ++i) passive[i] = x[i].x() < 0.02;
+  grid.Build(x, passive);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (passive[i]) {
+      EXPECT_EQ(grid.Neighbors(i).size(), 0u);
+      continue;
+    }
+    std::vector<std::uint32_t> want;
+    for (std::size_t j = 0; j < x.size(); ++j) {
+      if (j != i && (x[i] - x[j]).norm() < h * (1 - 1e-6)) want.push_back(static_cast<std::uint32_t>(j));
+    }
+    const auto span = grid.Neighbors(i);
+    std::vector<std::uint32_t> got(span.begin(), span.end());
+    std::sort(got.begin(), got.end());
+    for (auto j : want) EXPECT_TRUE(std::binary_search(got.begin(), got.end(), j)) << i << " misses " << j;
+  }
+}
+
 TEST(HashGrid, MatchesBruteForceWithPeriodicAxes) {
   const double h = 0.002;
   const Vec3 lo(-0.01, 0, 0), hi(0.0105, 0.01, 0.007);
