@@ -43,8 +43,8 @@ struct SurfaceOptions {
 /// again; where moving blood reaches still particles (blood running over scab), the still ones'
 /// share of the brick's sums is kept and only the moving blood is added anew. On a skin it also
 /// keeps the skin's clip of each point, asked once. Holds about 6 KB a brick (9 KB on a skin),
-/// and 15 KB more for a brick that both still and moving particles reach; one per stream of
-/// frames, used by one extraction at a time.
+/// and 15 KB more for a brick that both still and moving particles reach now; one per stream
+/// of frames, used by one extraction at a time.
 class SurfaceFieldCache {
  public:
   SurfaceFieldCache();
@@ -53,6 +53,9 @@ class SurfaceFieldCache {
   SurfaceFieldCache& operator=(const SurfaceFieldCache&) = delete;
   /// @brief Bricks of the last extraction that were taken from the one before (not evaluated).
   std::size_t Reused() const;
+  /// @brief Bricks of the last extraction that took their still particles' share from the one
+  /// before and splatted only their moving ones.
+  std::size_t ReusedStill() const;
   std::size_t Bricks() const;  ///< bricks of the last extraction
   void Clear();
 

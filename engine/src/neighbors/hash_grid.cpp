@@ -99,7 +99,11 @@ void HashGrid::Build(const std::vector<Eigen::Vector3d>& x, const std::vector<st
     throw InputError("the passive marks (" + std::to_string(passive.size()) + ") do not match the " +
                      std::to_string(x.size()) + " particles");
   }
-  if (!any_periodic_ && BuildDense(x, passive)) return;
+  if (!any_periodic_ && BuildDense(x, passive)) {
+    path_ = rows_full_ ? Path::kDense : Path::kDenseRows;
+    return;
+  }
+  path_ = Path::kHash;
   Sort(x);
   Gather(x, passive);
 }
@@ -462,9 +466,9 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
               const std::int64_t lo = std::max<std::int64_t>(x0, row_lo_[row]);
               const std::int64_t hi = std::min<std::int64_t>(x1, row_hi_[row]);
               if (hi < lo) continue;  // also an empty row
-              const std::size_t at = row_offset_[row] - static_cast<std::size_t>(row_lo_[row]);
-              b = cell_start_[at + lo];
-              e = cell_start_[at + hi + 1];
+              const std::size_t at = row_offset_[row];
+              b = cell_start_[at + static_cast<std::size_t>(lo - row_lo_[row])];
+              e = cell_start_[at + static_cast<std::size_t>(hi - row_lo_[row]) + 1];
             }
             if (e > b) ranges[nranges++] = {b, e};
           }

@@ -98,6 +98,10 @@ class HashGrid {
     return d;
   }
   double H() const { return h_; }
+  /// @brief How the last Build() sorted: a dense box of cells, the box's rows cut to their
+  /// occupied columns, or the hash table.
+  enum class Path { kDense, kDenseRows, kHash };
+  Path LastPath() const { return path_; }
   bool AnyPeriodic() const { return any_periodic_; }
   /// @brief Whether the open-axes filter may use AVX2 where the CPU has it (default true; tests
   /// turn it off to check the portable filter).
@@ -141,6 +145,7 @@ class HashGrid {
   std::vector<std::int32_t> row_lo_, row_hi_;  // box columns; an empty row has lo > hi
   std::vector<std::uint32_t> row_offset_;
   bool rows_full_ = true;  // every row spans the box: row r starts at r·box_cells_[0]
+  Path path_ = Path::kHash;
   std::vector<std::uint32_t> cell_start_;
   struct Slot {
     std::uint64_t key;

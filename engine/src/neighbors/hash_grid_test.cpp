@@ -45,6 +45,7 @@ TEST(HashGrid, MatchesBruteForceOnOpenAxes) {
     HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kWall, AxisBoundary::kOpen}, h);
     grid.SetVectorFilter(vector);
     grid.Build(x);
+    EXPECT_EQ(grid.LastPath(), HashGrid::Path::kDense);
     ExpectMatchesBruteForce(grid, x, h);
   }
 }
@@ -59,33 +60,37 @@ TEST(HashGrid, SparseParticlesInAHugeDomainMatchBruteForce) {
   x.insert(x.end(), far.begin(), far.end());
   HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
   grid.Build(x);
+  EXPECT_EQ(grid.LastPath(), HashGrid::Path::kHash);
   ExpectMatchesBruteForce(grid, x, h);
   EXPECT_GT(grid.PairCount(), 800u);
 }
 
 TEST(HashGrid, AFilmAndFarDropsMatchBruteForce) {
-  // A thin film on a slope, 4 cm along x, and drops 3 to 5 cm below it: most rows of cells are
-  // empty or hold a short run of the film, and rows far apart hold a drop each.
+  // A thin film on a slope, 4 cm along x, and drops 3 to 11 cm below it: most rows of cells are
+  // empty or hold a short run of the film, and rows far apart hold a drop each. The box is too
+  // sparse to hold whole, so its rows are cut to their particles.
   const double h = 0.002;
-  const Vec3 lo(-0.1, -0.1, -0.1), hi(0.1, 0.1, 0.1);
+  const Vec3 lo(-0.2, -0.2, -0.2), hi(0.2, 0.2, 0.2);
   std::mt19937 rng(9);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::vector<Eigen::Vector3d> x;
-  for (int i = 0; i < 3000; ++i) {
+  for (int i = 0; i < 1000; ++i) {
     const double px = 0.04 * u(rng), pz = 0.02 * u(rng);
     x.emplace_back(px, 0.3 * px + 0.002 * u(rng), pz);
   }
   for (int d = 0; d < 6; ++d) {
-    const Eigen::Vector3d c(0.007 * d, -0.03 - 0.004 * d, 0.003 * d);
+    const Eigen::Vector3d c(0.007 * d, -0.03 - 0.015 * d, 0.003 * d);
     for (int i = 0; i < 30; ++i) x.push_back(c + 0.0015 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
   }
   HashGrid grid(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
   grid.Build(x);
+  EXPECT_EQ(grid.LastPath(), HashGrid::Path::kDenseRows);
   ExpectMatchesBruteForce(grid, x, h);
   // And with the film's lower half passive (scab), which keeps no list but is in the others'.
   std::vector<std::uint8_t> passive(x.size(), 0);
-  for (std::size_t i = 0; i < 3000; ++i) passive[i] = x[i].x() < 0.02;
+  for (std::size_t i = 0; i < 1000; ++i) passive[i] = x[i].x() < 0.02;
   grid.Build(x, passive);
+  EXPECT_EQ(grid.LastPath(), HashGrid::Path::kDenseRows);
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (passive[i]) {
       EXPECT_EQ(grid.Neighbors(i).size(), 0u);

@@ -62,10 +62,11 @@ void Integrate::Run(SimState& s) {
   // its sharpest edge; with the approach speed, of its sharpest valley: over a ridge or a flat
   // face a sliding particle does not close on the skin).
   const double tangential_weight = s.skin ? s.skin->SlideTurn(approach) : 0.0;
-  // DFSPH: the CFL takes the velocity that a step of the non-pressure acceleration leads to, as
-  // SPlisHSPlasH does for its implicit solvers, instead of the force limit 0.25·√(Δx/|a|): that
-  // limit counts adsorption's pull toward the skin, which the skin's pressure balances. The
-  // longest step the other limits allow is the step looked ahead.
+  // DFSPH: the CFL takes the velocity that a step of the non-pressure acceleration leads to as
+  // well as the present one, as SPlisHSPlasH does for its implicit solvers, instead of the force
+  // limit 0.25·√(Δx/|a|), which counts adsorption's pull toward the skin that the skin's pressure
+  // balances. The step looked ahead is the longest the other limits allow; every speed below is
+  // linear in the velocities, so its largest over the step is at one of its two ends.
   const double ahead = implicit_pressure_ ? std::min(max_dt, s.stage_dt_limit) : 0.0;
   const float ahead_f = static_cast<float>(ahead);
   auto extremes = [&](bool against) {
@@ -74,12 +75,13 @@ void Integrate::Run(SimState& s) {
         [&](std::size_t k_moving) {
           const std::size_t i = s.MovingAt(k_moving);
           const double a2 = double((ps.a[i] + g).squaredNorm());
-          const Eigen::Vector3d vi_d = ps.v[i] + ahead * (ps.a[i] + g).cast<double>();
-          const double own2 = vi_d.squaredNorm();
+          const Eigen::Vector3d ends[2] = {ps.v[i], ps.v[i] + ahead * (ps.a[i] + g).cast<double>()};
+          const double own2 = std::max(ends[0].squaredNorm(), ends[1].squaredNorm());
           if (!against) return Extremes{own2, a2};
           // The speed the step must resolve: against each neighbour (a frozen one is at rest),
           // or only the speed at which the pair closes (Monaghan 1997's w_ij = v_ij·x̂_ij < 0)...
-          const Eigen::Vector3f vi = vi_d.cast<float>();
+          const Eigen::Vector3f vi = ps.v[i].cast<float>();
+          const Eigen::Vector3f ai = ahead_f * (ps.a[i] + g);
           float rel2 = 0.0f;
           const auto nb = s.grid.Neighbors(i);
           nb.Visit([&](const auto* idx) {
@@ -89,16 +91,14 @@ void Integrate::Run(SimState& s) {
               // lower index takes it. Frozen scab has no list of its own.
               const bool frozen = s.IsFrozen(j);
               if (j < i && !frozen) continue;
-              const Eigen::Vector3f vj =
-                  frozen ? Eigen::Vector3f(Eigen::Vector3f::Zero())
-                         : Eigen::Vector3f(ps.v[j].cast<float>() + ahead_f * (ps.a[j] + g));
-              const Eigen::Vector3f dv = vi - vj;
+              const Eigen::Vector3f dv = frozen ? vi : Eigen::Vector3f(vi - ps.v[j].cast<float>());
+              const Eigen::Vector3f dv_ahead = dv + (frozen ? ai : Eigen::Vector3f(ai - ahead_f * (ps.a[j] + g)));
               if (!approach) {
-                rel2 = std::max(rel2, dv.squaredNorm());
+                rel2 = std::max(rel2, std::max(dv.squaredNorm(), dv_ahead.squaredNorm()));
                 continue;
               }
               const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
-              const float w = std::min(0.0f, dv.dot(r));
+              const float w = std::min({0.0f, dv.dot(r), dv_ahead.dot(r)});
               rel2 = std::max(rel2, w * w / std::max(r.squaredNorm(), 1e-30f));
             }
           });
@@ -112,18 +112,22 @@ void Integrate::Run(SimState& s) {
           if (s.skin && ps.side[i] == 0 && ps.skin_d[i] < reach) {
             v2 = std::max(v2, own2);  // farther than the band: no normal at hand
           } else if (s.skin && ps.skin_d[i] < reach) {
-            // skin_n points from the skin to the particle: a negative normal speed approaches.
-            const double vn_signed = vi_d.dot(ps.skin_n[i].cast<double>());
-            const double vt = std::sqrt(std::max(0.0, own2 - vn_signed * vn_signed)) * tangential_weight;
-            const double vn = approach ? std::max(0.0, -vn_signed) : std::abs(vn_signed);
-            v2 = std::max(v2, std::max(vn * vn, vt * vt));
+            for (const Eigen::Vector3d& vi_d : ends) {
+              // skin_n points from the skin to the particle: a negative normal speed approaches.
+              const double vn_signed = vi_d.dot(ps.skin_n[i].cast<double>());
+              const double vt = std::sqrt(std::max(0.0, vi_d.squaredNorm() - vn_signed * vn_signed)) * tangential_weight;
+              const double vn = approach ? std::max(0.0, -vn_signed) : std::abs(vn_signed);
+              v2 = std::max(v2, std::max(vn * vn, vt * vt));
+            }
           }
           for (int a = 0; a < 3 && s.any_wall; ++a) {
             if (dom.boundary[a] != AxisBoundary::kWall) continue;
             // The faces move along themselves only: the normal speed counts (toward the face).
-            const double va = vi_d[a];
-            if (ps.x[i][a] - dom.min[a] < reach && (!approach || va < 0)) v2 = std::max(v2, va * va);
-            if (dom.max[a] - ps.x[i][a] < reach && (!approach || va > 0)) v2 = std::max(v2, va * va);
+            for (const Eigen::Vector3d& vi_d : ends) {
+              const double va = vi_d[a];
+              if (ps.x[i][a] - dom.min[a] < reach && (!approach || va < 0)) v2 = std::max(v2, va * va);
+              if (dom.max[a] - ps.x[i][a] < reach && (!approach || va > 0)) v2 = std::max(v2, va * va);
+            }
           }
           return Extremes{v2, a2};
         },

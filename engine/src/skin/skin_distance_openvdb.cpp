@@ -138,7 +138,7 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
   field_->across.assign(nt, {-1, -1, -1});
   closed_ = true;
   slide_turn_ = slide_valley_turn_ = 0.0;
-  double ridge_turn = 0.0;
+  double valley_turn = 0.0, ridge_turn = 0.0;  // as wound; the winding is checked below
   for (std::size_t f = 0; f < nt; ++f) {
     const auto& t = mesh_.triangles[f];
     for (int e = 0; e < 3; ++e) {
@@ -158,13 +158,17 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
         // speed: the sine of the faces' angle. Into a valley (the other face rises above this
         // one's plane on its outside) the particle closes on the next face; over a ridge it
         // leaves the skin behind.
-        const double turn = slot[0] == 2 ? face_normals_[f].cross(face_normals_[other]).norm() : 1.0;
+        // Faces more than a right angle apart (a blade's edge, a crack) turn the closest point by
+        // up to a right angle too.
+        const double turn = slot[0] != 2 || face_normals_[f].dot(face_normals_[other]) < 0.0
+                                ? 1.0
+                                : face_normals_[f].cross(face_normals_[other]).norm();
         const auto& o = mesh_.triangles[other];
         const int apex = o[0] != t[e] && o[0] != t[(e + 1) % 3] ? o[0] : o[1] != t[e] && o[1] != t[(e + 1) % 3] ? o[1] : o[2];
         const bool valley = face_normals_[f].dot((mesh_.vertices[apex] - mesh_.vertices[t[e]]).cast<double>()) > 0.0;
         slide_turn_ = std::max(slide_turn_, turn);
-        if (valley || slot[0] > 2) slide_valley_turn_ = std::max(slide_valley_turn_, turn);
-        ridge_turn = std::max(ridge_turn, turn);
+        if (valley || slot[0] > 2) valley_turn = std::max(valley_turn, turn);
+        if (!valley || slot[0] > 2) ridge_turn = std::max(ridge_turn, turn);
       }
       // Angle-weighted vertex pseudonormal.
       const Eigen::Vector3d p0 = mesh_.vertices[t[e]].cast<double>();
@@ -174,8 +178,15 @@ Skin::Skin(TriangleMesh mesh, double voxel, double band) : band_(band) {
       field_->vertex_pseudo[t[e]] += angle * face_normals_[f];
     }
   }
-  // An open sheet has blood on both sides: its ridges are valleys seen from the other one.
-  if (!closed_) slide_valley_turn_ = std::max(slide_valley_turn_, ridge_turn);
+  // An open sheet has blood on both sides: its ridges are valleys seen from the other one. A
+  // closed skin's valleys are its valleys as seen from outside: wound inward (a negative volume),
+  // what the faces call ridges are.
+  double volume = 0.0;
+  for (const auto& t : mesh_.triangles) {
+    volume += mesh_.vertices[t[0]].cast<double>().dot(
+        mesh_.vertices[t[1]].cast<double>().cross(mesh_.vertices[t[2]].cast<double>()));
+  }
+  slide_valley_turn_ = !closed_ ? std::max(valley_turn, ridge_turn) : volume >= 0.0 ? valley_turn : ridge_turn;
   for (auto& n : field_->vertex_pseudo) {
     if (n.norm() > 0) n.normalize();
   }

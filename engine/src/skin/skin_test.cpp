@@ -145,6 +145,22 @@ TEST(Skin, SlidingTurnsByTheSharpestEdgeAndOnlyValleysClose) {
   ASSERT_TRUE(lshape.IsClosed());
   EXPECT_NEAR(lshape.SlideTurn(true), 1.0, 1e-6);
   EXPECT_NEAR(lshape.SlideTurn(false), 1.0, 1e-6);
+  // Wound inward, a closed skin's valleys are still the ones seen from outside.
+  auto inward = [](TriangleMesh m) {
+    for (auto& t : m.triangles) std::swap(t[1], t[2]);
+    return m;
+  };
+  EXPECT_NEAR(Skin(inward(l), 0.002, 0.008).SlideTurn(true), 1.0, 1e-6);
+  EXPECT_NEAR(Skin(inward(MakeSkinMesh(Shape("box", {0.05, 0.05, 0.05}), ".")), 0.002, 0.008).SlideTurn(true), 0.0, 1e-6);
+  // A regular tetrahedron's edges are sharper than a right angle (its faces' normals 109.5°
+  // apart, sine 0.94): past one, the closest point turns by up to a right angle.
+  TriangleMesh tet;
+  tet.vertices = {{0.01f, 0.01f, 0.01f}, {0.01f, -0.01f, -0.01f}, {-0.01f, 0.01f, -0.01f}, {-0.01f, -0.01f, 0.01f}};
+  tet.triangles = {{0, 1, 2}, {0, 3, 1}, {0, 2, 3}, {1, 3, 2}};
+  const Skin blade(tet, 0.002, 0.008);
+  ASSERT_TRUE(blade.IsClosed());
+  EXPECT_NEAR(blade.SlideTurn(false), 1.0, 1e-6);
+  EXPECT_NEAR(blade.SlideTurn(true), 0.0, 1e-6);
 }
 
 TEST(Skin, BadMeshesAreClearErrors) {

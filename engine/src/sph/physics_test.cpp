@@ -213,13 +213,13 @@ TEST(TimeStep, TheApproachSpeedCountsTheSkinOnlyWhenHeadingIntoIt) {
   const json plane = {{"shape", "plane"}};
   // Falling onto the plane from 3 mm: the full speed.
   EXPECT_NEAR(MovingCube("approach", plane, {0, 0.003, 0}, {0, -3, 0}).first_dt, 0.4 * 0.001 / 3.0, 1e-12);
-  // Rising off it at 1 m/s from 1 mm (after the first step, which does not know the side yet):
-  // none, where the relative speed takes short steps until the cube is out of the skin's reach.
+  // Rising off it at 1 m/s from 1 mm: none, where the relative speed takes short steps until
+  // the cube is out of the skin's reach.
   const FrameStats rising = MovingCube("approach", plane, {0, 0.001, 0}, {0, 1, 0}).frame;
   const FrameStats rising_rel = MovingCube("relative", plane, {0, 0.001, 0}, {0, 1, 0}).frame;
   EXPECT_LE(rising.steps, 5);  // max_dt, the frame's last stretch split in two
   EXPECT_GE(rising_rel.steps, 2 * rising.steps);
-  // Sliding along it (after the first step): a flat sheet never closes on a sliding particle.
+  // Sliding along it: a flat sheet never closes on a sliding particle.
   EXPECT_LE(MovingCube("approach", plane, {0, 0.001, 0}, {1, 0, 0}).frame.steps, 5);
 }
 

@@ -4,6 +4,7 @@
 // reaches (never a dense grid), clipped inside the skin, and marched at φ = 0.
 #include "surface/marching_cubes.h"
 
+#include <bleedsim/errors.h>
 #include <bleedsim/skin.h>
 
 #include <tbb/parallel_sort.h>
@@ -16,6 +17,7 @@
 #include <cstring>
 #include <limits>
 #include <mutex>
+#include <string>
 #include <unordered_map>
 
 namespace bleedsim {
@@ -112,18 +114,20 @@ struct SurfaceFieldCache::State {
   std::mutex fresh_mutex;
   std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
-  std::size_t reused = 0, bricks = 0;
+  std::vector<std::uint64_t> still_used;  // bricks whose still sums this extraction took or made
+  std::size_t reused = 0, bricks = 0, reused_still = 0;
 };
 
 SurfaceFieldCache::SurfaceFieldCache() : state(std::make_unique<State>()) {}
 SurfaceFieldCache::~SurfaceFieldCache() = default;
 std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
+std::size_t SurfaceFieldCache::ReusedStill() const { return state->reused_still; }
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
 void SurfaceFieldCache::Clear() {
   state->entries.clear();
   state->still_sums.clear();
   state->clips.clear();
-  state->reused = state->bricks = 0;
+  state->reused = state->bricks = state->reused_still = 0;
 }
 
 namespace {
@@ -176,6 +180,10 @@ struct ParticleField {
     const auto kept = still_ranges.empty() ? cache->still_sums.end() : cache->still_sums.find(key);
     if (kept != cache->still_sums.end() && kept->second.signature == still_signature) {
       std::copy(kept->second.sums.begin(), kept->second.sums.end(), sums.begin());
+      if (!moving_ranges.empty()) {
+        const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+        cache->still_used.push_back(key);
+      }
     } else {
       sums.fill(0.0f);
       Splat(still, still_ranges, lo, sums);
@@ -406,11 +414,16 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->fresh.clear();
     kept->fresh_clips.clear();
     kept->fresh_still.clear();
-    kept->reused = kept->bricks = 0;
+    kept->still_used.clear();
+    kept->reused = kept->bricks = kept->reused_still = 0;
   }
   if (x.empty()) {
     if (cache) cache->Clear();
     return {};
+  }
+  if (still && still->size() != x.size()) {
+    throw InputError("surface: " + std::to_string(still->size()) + " still marks for " + std::to_string(x.size()) +
+                     " particles");
   }
   std::vector<std::uint32_t> moving_index, still_index;
   if (still) {
@@ -469,8 +482,18 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->fresh.clear();
     for (auto& [key, clip] : kept->fresh_clips) kept->clips.emplace(key, std::move(clip));
     kept->fresh_clips.clear();
-    for (auto& [key, sums] : kept->fresh_still) kept->still_sums[key] = std::move(sums);
+    // Still sums are kept only where moving blood is now: where it has gone, the brick's whole
+    // field is reused while nothing changes, and they would only hold memory.
+    kept->reused_still = kept->still_used.size();
+    for (auto& [key, sums] : kept->fresh_still) {
+      kept->still_used.push_back(key);
+      kept->still_sums[key] = std::move(sums);
+    }
     kept->fresh_still.clear();
+    std::sort(kept->still_used.begin(), kept->still_used.end());
+    std::erase_if(kept->still_sums, [&](const auto& e) {
+      return !std::binary_search(kept->still_used.begin(), kept->still_used.end(), e.first);
+    });
     std::vector<std::uint64_t> live(bricks.size());
     for (std::size_t b = 0; b < bricks.size(); ++b) {
       live[b] = detail::PackKey({bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick});
@@ -478,7 +501,6 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     std::sort(live.begin(), live.end());
     std::erase_if(kept->entries, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
     std::erase_if(kept->clips, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
-    std::erase_if(kept->still_sums, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
   }
   if (o.smoothing > 0) Smooth(mesh, o.smoothing);
   return mesh;

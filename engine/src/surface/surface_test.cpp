@@ -211,8 +211,11 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
       }
       if (frame > 0 && frame < 3) {
         EXPECT_GT(kept.Reused(), kept.Bricks() / 2) << frame;
+        EXPECT_GT(kept.ReusedStill(), 0u) << frame;  // the bricks where the blob meets the slab
       }
     }
+    const std::vector<std::uint8_t> short_marks(x.size() - 1, 1);
+    EXPECT_THROW(ExtractSurface(x, hard, o, skin, &kept, &short_marks), InputError);
     // Another radius (the same bricks, the same particles): nothing is reused.
     SurfaceOptions coarse = o;
     coarse.radius = 0.8 * dx;

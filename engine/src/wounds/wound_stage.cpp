@@ -218,7 +218,7 @@ void WoundModel::Advance(SimState& s, NearbyParticles& nearby) {
     const double h = flush ? pending_time_ / substeps : dt_in;
     const double t_from = t_now - pending_time_;
     for (int k = 0; k < substeps; ++k) Substep(h, t_from + (k + 0.5) * h);
-    pending_time_ = flush ? 0.0 : pending_time_ - substeps * h;
+    pending_time_ = flush ? 0.0 : std::max(0.0, pending_time_ - substeps * h);
   }
   const double crossed = bled_volume_ + HeldVolume() - crossed_before;
   if (s.dt > 0) {
