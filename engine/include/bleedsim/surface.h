@@ -42,9 +42,10 @@ struct SurfaceOptions {
 /// particles within reach are the same, bit for bit (scab that has stopped), is not evaluated
 /// again; where moving blood reaches still particles (blood running over scab), the still ones'
 /// share of the brick's sums is kept and only the moving blood is added anew. On a skin it also
-/// keeps the skin's clip of each point, asked once. Holds about 6 KB a brick (9 KB on a skin),
-/// and 15 KB more for a brick that both still and moving particles reach now; one per stream
-/// of frames, used by one extraction at a time.
+/// keeps the skin's clip of each point, asked once, and the marching's buffers (about 12 KB a
+/// brick), so that each frame does not allocate them afresh. Holds about 18 KB a brick (21 KB on
+/// a skin), and 15 KB more for a brick that both still and moving particles reach now; one per
+/// stream of frames, used by one extraction at a time.
 class SurfaceFieldCache {
  public:
   SurfaceFieldCache();

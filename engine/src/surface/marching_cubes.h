@@ -44,12 +44,25 @@ inline std::uint64_t PackKey(const BrickKey& b) {
          static_cast<std::uint64_t>((b[2] + kBias) & 0x1FFFFF);
 }
 
+/// @brief A brick's work in MarchBricks: its φ and hardening, its vertices and its triangles.
+struct MarchBrick {
+  std::vector<float> phi, hard;
+  std::vector<std::int32_t> vid;  // per own point and axis; −1 none
+  std::vector<Eigen::Vector3f> x, n;
+  std::vector<float> h;
+  std::vector<std::array<std::uint32_t, 3>> tris;
+  std::uint32_t first = 0;        // global index of its first vertex
+};
+
 /// @brief Marches the bricks. `field.Evaluate(origin, phi, hardening)` fills phi[(k·9 + j)·9 + i]
 /// with φ at grid point origin + (i, j, k) (origin = brick · 8, in voxels; point p lies at
 /// p·voxel) and hardening[...] likewise (0 … 1); it is called from many threads at once.
 /// Vertex normals are ∇φ (central differences on the grid), hardening interpolated along edges.
+/// @param scratch the bricks' buffers, kept from one call to the next (a stream of frames: the
+/// allocations are made once, not each frame), or nullptr.
 template <class Field>
-SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const Field& field) {
+SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const Field& field,
+                        std::vector<MarchBrick>* scratch = nullptr) {
   const CubeCases& cases = CubeCases::Get();
   const std::size_t nb = bricks.size();
   std::unordered_map<std::uint64_t, std::uint32_t> index;
@@ -58,16 +71,15 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
 
   // Pass 1, per brick: φ, and a vertex on every crossing edge that starts at one of its own 8³
   // points (3 edges a point).
-  struct Local {
-    std::vector<float> phi, hard;
-    std::vector<std::int32_t> vid;  // per own point and axis; −1 none
-    std::vector<Eigen::Vector3f> x, n;
-    std::vector<float> h;
-    std::uint32_t first = 0;        // global index of its first vertex
-  };
-  std::vector<Local> local(nb);
+  using Local = MarchBrick;
+  std::vector<Local> own;
+  std::vector<Local>& local = scratch ? *scratch : own;
+  local.resize(nb);
   ParallelFor("surface_phi", nb, [&](std::size_t b) {
     Local& L = local[b];
+    L.x.clear();
+    L.n.clear();
+    L.h.clear();
     L.phi.resize(kPoints);
     L.hard.assign(kPoints, 0.0f);
     const BrickKey o = {bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick};
@@ -129,9 +141,9 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
 
   // Pass 2, per brick: the triangles of its own 8³ cubes, with vertices from whichever brick
   // owns each edge.
-  std::vector<std::vector<std::array<std::uint32_t, 3>>> tris(nb);
   ParallelFor("surface_triangles", nb, [&](std::size_t b) {
-    const Local& L = local[b];
+    Local& L = local[b];
+    L.tris.clear();
     auto vertex = [&](int i, int j, int k, int axis) -> std::uint32_t {
       int db[3] = {i >= kBrick, j >= kBrick, k >= kBrick};
       if (!db[0] && !db[1] && !db[2]) {
@@ -161,16 +173,16 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
               const int start = kEdgeCorners[e][0];
               tri[v] = vertex(i + (start & 1), j + (start >> 1 & 1), k + (start >> 2 & 1), kEdgeAxis[e]);
             }
-            tris[b].push_back(tri);
+            L.tris.push_back(tri);
           }
         }
       }
     }
   });
   std::size_t nt = 0;
-  for (const auto& t : tris) nt += t.size();
+  for (const auto& L : local) nt += L.tris.size();
   mesh.triangles.reserve(nt);
-  for (const auto& t : tris) mesh.triangles.insert(mesh.triangles.end(), t.begin(), t.end());
+  for (const auto& L : local) mesh.triangles.insert(mesh.triangles.end(), L.tris.begin(), L.tris.end());
   return mesh;
 }
 

@@ -114,6 +114,7 @@ struct SurfaceFieldCache::State {
   std::mutex fresh_mutex;
   std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
+  std::vector<detail::MarchBrick> march;  // the marching's per-brick buffers, kept
   std::vector<std::uint64_t> still_used;  // bricks whose still sums this extraction took or made
   std::size_t reused = 0, bricks = 0, reused_still = 0;
 };
@@ -125,6 +126,7 @@ std::size_t SurfaceFieldCache::ReusedStill() const { return state->reused_still;
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
 void SurfaceFieldCache::Clear() {
   state->entries.clear();
+  state->march.clear();
   state->still_sums.clear();
   state->clips.clear();
   state->reused = state->bricks = state->reused_still = 0;
@@ -484,7 +486,8 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
                         static_cast<std::int64_t>(k & 0x1FFFFF) - kBias});
     }
   }
-  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{moving, stills, o, skin, kept});
+  SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{moving, stills, o, skin, kept},
+                                         kept ? &kept->march : nullptr);
   if (kept) {
     // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
     kept->bricks = bricks.size();
