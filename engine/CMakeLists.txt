@@ -27,6 +27,7 @@ add_library(bleedsim_engine
   src/wounds/blades.cpp
   src/wounds/wound_path.cpp
   src/wounds/wound_stage.cpp
+  src/wounds/wound_emission.cpp
 )
 add_library(bleedsim::engine ALIAS bleedsim_engine)
 target_include_directories(bleedsim_engine
