@@ -92,6 +92,16 @@ struct CellIndex {
 
 }  // namespace
 
+namespace {
+
+// Taubin smoothing's adjacency (CSR: start, adj; fill a cursor per vertex) and vertex buffers.
+struct SmoothBuffers {
+  std::vector<std::uint32_t> start, adj, fill;
+  std::vector<Eigen::Vector3f> next, n;
+};
+
+}  // namespace
+
 struct SurfaceFieldCache::State {
   struct Entry {
     std::uint64_t signature = 0;
@@ -115,6 +125,7 @@ struct SurfaceFieldCache::State {
   std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
   std::vector<detail::MarchBrick> march;  // the marching's per-brick buffers, kept
+  SmoothBuffers smooth;                   // and smoothing's
   std::vector<std::uint64_t> still_used;  // bricks whose still sums this extraction took or made
   std::size_t reused = 0, bricks = 0, reused_still = 0;
 };
@@ -343,19 +354,12 @@ struct ParticleField {
 
 // Taubin's λ|μ smoothing (1995): a shrink step and an inflate step per pass, on the mesh's
 // vertex neighbours; normals become the area-weighted face normals.
-void Smooth(SurfaceMesh& m, int passes) {
+// `b` keeps the buffers from one frame's mesh to the next (in the field cache): allocating and
+// first touching a few megabytes afresh each frame took half of this function's time
+// (3.6 → 1.7 ms a frame at 25,000 vertices).
+void Smooth(SurfaceMesh& m, int passes, SmoothBuffers& b) {
   const std::size_t nv = m.vertices.size();
-  // The buffers keep their memory from one frame's mesh to the next, per extracting thread:
-  // allocating and first touching a few megabytes afresh each frame took half of this
-  // function's time (3.6 → 1.7 ms a frame at 25,000 vertices). The parallel passes below run on
-  // other threads, so they get references, not those threads' own (empty) buffers.
-  thread_local std::vector<std::uint32_t> kept_start, kept_adj, kept_fill;
-  thread_local std::vector<Eigen::Vector3f> kept_next, kept_n;
-  std::vector<std::uint32_t>& start = kept_start;
-  std::vector<std::uint32_t>& adj = kept_adj;
-  std::vector<std::uint32_t>& fill = kept_fill;
-  std::vector<Eigen::Vector3f>& next = kept_next;
-  std::vector<Eigen::Vector3f>& n = kept_n;
+  auto& [start, adj, fill, next, n] = b;
   start.assign(nv + 1, 0);
   for (const auto& t : m.triangles) {
     for (int e = 0; e < 3; ++e) start[t[e] + 1] += 2;
@@ -516,7 +520,10 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     std::erase_if(kept->entries, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
     std::erase_if(kept->clips, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
   }
-  if (o.smoothing > 0) Smooth(mesh, o.smoothing);
+  if (o.smoothing > 0) {
+    SmoothBuffers own;
+    Smooth(mesh, o.smoothing, kept ? kept->smooth : own);
+  }
   return mesh;
 }
 
