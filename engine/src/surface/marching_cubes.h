@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <unordered_map>
@@ -52,6 +53,7 @@ struct MarchBrick {
   std::vector<float> h;
   std::vector<std::array<std::uint32_t, 3>> tris;
   std::uint32_t first = 0;        // global index of its first vertex
+  bool crossed = false;           // φ changes sign among its points
 };
 
 /// @brief Marches the bricks. `field.Evaluate(origin, phi, hardening)` fills phi[(k·9 + j)·9 + i]
@@ -69,7 +71,7 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
   index.reserve(nb * 2);
   for (std::size_t b = 0; b < nb; ++b) index.emplace(PackKey(bricks[b]), static_cast<std::uint32_t>(b));
 
-  // Pass 1, per brick: φ, and a vertex on every crossing edge that starts at one of its own 8³
+  // Pass 1, per brick: φ; then a vertex on every crossing edge that starts at one of its own 8³
   // points (3 edges a point).
   using Local = MarchBrick;
   std::vector<Local> own;
@@ -84,6 +86,29 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
     L.hard.assign(kPoints, 0.0f);
     const BrickKey o = {bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick};
     field.Evaluate(o, L.phi.data(), L.hard.data());
+  });
+  // A point on a brick's far faces belongs to the neighbour that has it among its own 8³: its
+  // value is taken from there (where that brick exists), so that both see the same signs and
+  // agree on which edges cross (summed in another order, a value near 0 could differ in sign).
+  ParallelFor("surface_edges", nb, [&](std::size_t b) {
+    Local& L = local[b];
+    const Local* owner[8] = {};
+    for (int d = 1; d < 8; ++d) {
+      const auto it = index.find(PackKey({bricks[b][0] + (d & 1), bricks[b][1] + (d >> 1 & 1), bricks[b][2] + (d >> 2 & 1)}));
+      if (it != index.end()) owner[d] = &local[it->second];
+    }
+    for (int k = 0; k < kSide; ++k) {
+      for (int j = 0; j < kSide; ++j) {
+        for (int i = k == kBrick || j == kBrick ? 0 : kBrick; i < kSide; ++i) {
+          const int d = (i == kBrick) | (j == kBrick) << 1 | (k == kBrick) << 2;
+          if (!owner[d]) continue;
+          const int there = ((k % kBrick) * kSide + j % kBrick) * kSide + i % kBrick;
+          L.phi[(k * kSide + j) * kSide + i] = owner[d]->phi[there];
+          L.hard[(k * kSide + j) * kSide + i] = owner[d]->hard[there];
+        }
+      }
+    }
+    const BrickKey o = {bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick};
     auto at = [&](int i, int j, int k) { return L.phi[(k * kSide + j) * kSide + i]; };
     // ∇φ at a grid point: central differences inside the brick's points, one-sided at its faces.
     auto grad = [&](int i, int j, int k) {
@@ -97,6 +122,11 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
       }
       return g;
     };
+    // A brick whose points are all inside or all outside has no crossing edge, nor has any
+    // cube of a neighbour that reaches its points (their edges there join its points).
+    L.crossed = std::any_of(L.phi.begin(), L.phi.end(), [](float v) { return v < 0; }) &&
+                std::any_of(L.phi.begin(), L.phi.end(), [](float v) { return !(v < 0); });
+    if (!L.crossed) return;
     L.vid.assign(kBrick * kBrick * kBrick * 3, -1);
     for (int k = 0; k < kBrick; ++k) {
       for (int j = 0; j < kBrick; ++j) {
@@ -144,6 +174,7 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
   ParallelFor("surface_triangles", nb, [&](std::size_t b) {
     Local& L = local[b];
     L.tris.clear();
+    if (!L.crossed) return;
     auto vertex = [&](int i, int j, int k, int axis) -> std::uint32_t {
       int db[3] = {i >= kBrick, j >= kBrick, k >= kBrick};
       if (!db[0] && !db[1] && !db[2]) {

@@ -4,6 +4,8 @@
 // reaches (never a dense grid), clipped inside the skin, and marched at φ = 0.
 #include "surface/marching_cubes.h"
 
+#include "core/cpu.h"
+
 #include <bleedsim/errors.h>
 #include <bleedsim/skin.h>
 
@@ -11,7 +13,12 @@
 
 #include <Eigen/Geometry>
 
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -30,11 +37,20 @@ using detail::kSide;
 
 std::int64_t Floor(double v) { return static_cast<std::int64_t>(std::floor(v)); }
 
+// A particle's bits, mixed (splitmix64's finaliser) so that a sum over particles is a signature
+// of the set regardless of order.
+std::uint64_t Mix(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
 // Particles sorted by cell of size R, with a table from cell to its range.
 struct CellIndex {
   double cell;
   std::vector<Eigen::Vector3f> x;
   std::vector<float> h;
+  std::vector<std::uint64_t> mixed;  // each particle's bits mixed (Mix): summed, a set's signature
   // The occupied cells' keys, ascending (z fastest: a row of cells along z is a run of keys and
   // of particles), and where each one's particles start; starts has one entry more.
   std::vector<std::uint64_t> keys;
@@ -67,10 +83,16 @@ struct CellIndex {
     tbb::parallel_sort(keyed.begin(), keyed.end());
     x.resize(n);
     h.assign(n, 0.0f);
-    for (std::size_t k = 0; k < keyed.size(); ++k) {
+    mixed.resize(n);
+    detail::ParallelFor("surface_cells_fill", n, [&](std::size_t k) {
       x[k] = pos[keyed[k].i].cast<float>();
       if (!hard.empty()) h[k] = hard[keyed[k].i];
-    }
+      const std::uint64_t xy = std::uint64_t{std::bit_cast<std::uint32_t>(x[k].x())} << 32 |
+                               std::bit_cast<std::uint32_t>(x[k].y());
+      const std::uint64_t zh = std::uint64_t{std::bit_cast<std::uint32_t>(x[k].z())} << 32 |
+                               std::bit_cast<std::uint32_t>(h[k]);
+      mixed[k] = Mix(Mix(xy) ^ zh);
+    });
     for (std::size_t k = 0; k < keyed.size(); ++k) {
       if (k == 0 || keyed[k].cell != keyed[k - 1].cell) {
         keys.push_back(keyed[k].cell);
@@ -126,7 +148,9 @@ struct SurfaceFieldCache::State {
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
   std::vector<detail::MarchBrick> march;  // the marching's per-brick buffers, kept
   SmoothBuffers smooth;                   // and smoothing's
-  std::vector<std::uint64_t> still_used;  // bricks whose still sums this extraction took or made
+  std::vector<std::uint64_t> still_used;    // bricks whose still sums this extraction took
+  std::vector<std::uint64_t> still_remade;  // and those it made anew in place
+  std::atomic<std::size_t> evaluated{0};    // bricks whose φ this extraction computed
   std::size_t reused = 0, bricks = 0, reused_still = 0;
 };
 
@@ -145,16 +169,115 @@ void SurfaceFieldCache::Clear() {
 
 namespace {
 
-// A particle's bits, mixed (splitmix64's finaliser) so that a sum over particles is a signature
-// of the set regardless of order.
-std::uint64_t Mix(std::uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-
 // The kernel-weighted sums at a brick's points: Σw, Σw·x, Σw·y, Σw·z, Σw·h, one after the other.
 using Sums = std::array<float, 5 * kPoints>;
+
+// A brick's points along each axis, and the kernel's reach.
+struct SplatGrid {
+  std::array<std::array<float, kSide>, 3> g;
+  std::array<float, 3> lo;
+  float r, inv_r2, inv_voxel;
+};
+
+// Adds a run of particles' weights k = (1 − s²)³ to the sums at a brick's points. The points
+// within R lie in a box of rows along x; each row is taken whole (9 points, the weight clamped
+// to 0 beyond R), as the vector version below takes it.
+void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
+                      float* __restrict sums) {
+  float* __restrict w = sums;
+  float* __restrict wx = w + kPoints;
+  float* __restrict wy = wx + kPoints;
+  float* __restrict wz = wy + kPoints;
+  float* __restrict wh = wz + kPoints;
+  const float r2 = grid.r * grid.r;
+  for (std::uint32_t p = 0; p < count; ++p) {
+    const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
+    int j0, j1, k0, k1;
+    {
+      const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
+      const float reach = grid.r * grid.inv_voxel;
+      j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
+      j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
+      k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
+      k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
+    }
+    for (int k = k0; k <= k1; ++k) {
+      const float dz = grid.g[2][k] - pz;
+      for (int j = j0; j <= j1; ++j) {
+        const float dy = grid.g[1][j] - py;
+        const float dyz = dy * dy + dz * dz;
+        if (dyz >= r2) continue;
+        const int row = (k * kSide + j) * kSide;
+        for (int i = 0; i < kSide; ++i) {
+          const float dx = grid.g[0][i] - px;
+          const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * grid.inv_r2);
+          const float kw = q * q * q;
+          w[row + i] += kw;
+          wx[row + i] += kw * px;
+          wy[row + i] += kw * py;
+          wz[row + i] += kw * pz;
+          wh[row + i] += kw * hp;
+        }
+      }
+    }
+  }
+}
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+// The same with a row's first 8 points in one register (and the same arithmetic: no fused
+// multiply-add, so both give the same sums to the bit).
+__attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, const float* h, std::uint32_t count,
+                                                  const SplatGrid& grid, float* sums) {
+  static_assert(kSide == 9, "a row is 8 points in a register and one more");
+  float* w = sums;
+  float* wx = w + kPoints;
+  float* wy = wx + kPoints;
+  float* wz = wy + kPoints;
+  float* wh = wz + kPoints;
+  const float r2 = grid.r * grid.r;
+  const __m256 gx = _mm256_loadu_ps(grid.g[0].data());
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), inv_r2 = _mm256_set1_ps(grid.inv_r2);
+  for (std::uint32_t p = 0; p < count; ++p) {
+    const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
+    const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
+    const float reach = grid.r * grid.inv_voxel;
+    const int j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
+    const int j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
+    const int k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
+    const int k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
+    const __m256 dx = _mm256_sub_ps(gx, _mm256_set1_ps(px));
+    const __m256 dx2 = _mm256_mul_ps(dx, dx);
+    const float dx_last = grid.g[0][kBrick] - px;
+    const float dx2_last = dx_last * dx_last;
+    const __m256 vx = _mm256_set1_ps(px), vy = _mm256_set1_ps(py), vz = _mm256_set1_ps(pz), vh = _mm256_set1_ps(hp);
+    for (int k = k0; k <= k1; ++k) {
+      const float dz = grid.g[2][k] - pz;
+      for (int j = j0; j <= j1; ++j) {
+        const float dy = grid.g[1][j] - py;
+        const float dyz = dy * dy + dz * dz;
+        if (dyz >= r2) continue;
+        const int row = (k * kSide + j) * kSide;
+        const __m256 q = _mm256_max_ps(
+            zero, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_add_ps(dx2, _mm256_set1_ps(dyz)), inv_r2)));
+        const __m256 kw = _mm256_mul_ps(_mm256_mul_ps(q, q), q);
+        _mm256_storeu_ps(w + row, _mm256_add_ps(_mm256_loadu_ps(w + row), kw));
+        _mm256_storeu_ps(wx + row, _mm256_add_ps(_mm256_loadu_ps(wx + row), _mm256_mul_ps(kw, vx)));
+        _mm256_storeu_ps(wy + row, _mm256_add_ps(_mm256_loadu_ps(wy + row), _mm256_mul_ps(kw, vy)));
+        _mm256_storeu_ps(wz + row, _mm256_add_ps(_mm256_loadu_ps(wz + row), _mm256_mul_ps(kw, vz)));
+        _mm256_storeu_ps(wh + row, _mm256_add_ps(_mm256_loadu_ps(wh + row), _mm256_mul_ps(kw, vh)));
+        const float ql = std::max(0.0f, 1.0f - (dx2_last + dyz) * grid.inv_r2);
+        const float kl = ql * ql * ql;
+        const int last = row + kBrick;
+        w[last] += kl;
+        wx[last] += kl * px;
+        wy[last] += kl * py;
+        wz[last] += kl * pz;
+        wh[last] += kl * hp;
+      }
+    }
+  }
+}
+#endif
 
 struct ParticleField {
   const CellIndex& moving;
@@ -183,9 +306,10 @@ struct ParticleField {
     const std::uint64_t key = detail::PackKey(origin);
     const std::uint64_t still_signature = Signature(still, still_ranges);
     const std::uint64_t signature = Mix(still_signature) ^ Signature(moving, moving_ranges);
-    if (const auto it = cache->entries.find(key); it != cache->entries.end() && it->second.signature == signature) {
-      std::memcpy(phi, it->second.phi.data(), sizeof(float) * kPoints);
-      std::memcpy(hard, it->second.hard.data(), sizeof(float) * kPoints);
+    const auto entry = cache->entries.find(key);
+    if (entry != cache->entries.end() && entry->second.signature == signature) {
+      std::memcpy(phi, entry->second.phi.data(), sizeof(float) * kPoints);
+      std::memcpy(hard, entry->second.hard.data(), sizeof(float) * kPoints);
       return;
     }
     // Where moving blood passes over still scab, the scab's share is kept apart and taken from
@@ -201,31 +325,40 @@ struct ParticleField {
       sums.fill(0.0f);
       Splat(still, still_ranges, lo, sums);
       if (!still_ranges.empty() && !moving_ranges.empty()) {
-        SurfaceFieldCache::State::StillSums entry{still_signature, std::vector<float>(sums.begin(), sums.end())};
-        const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
-        cache->fresh_still.emplace_back(key, std::move(entry));
+        // A brick's entries are its own during the extraction (each brick is evaluated once):
+        // one already kept is overwritten where it is, a new one is merged after.
+        if (kept != cache->still_sums.end()) {
+          kept->second.signature = still_signature;
+          std::copy(sums.begin(), sums.end(), kept->second.sums.begin());
+          const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+          cache->still_remade.push_back(key);
+        } else {
+          SurfaceFieldCache::State::StillSums made{still_signature, std::vector<float>(sums.begin(), sums.end())};
+          const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
+          cache->fresh_still.emplace_back(key, std::move(made));
+        }
       }
     }
     Splat(moving, moving_ranges, lo, sums);
     Finish(origin, lo, sums, phi, hard);
-    SurfaceFieldCache::State::Entry entry{signature, std::vector<float>(phi, phi + kPoints),
-                                          std::vector<float>(hard, hard + kPoints)};
+    ++cache->evaluated;
+    if (entry != cache->entries.end()) {
+      entry->second.signature = signature;
+      std::memcpy(entry->second.phi.data(), phi, sizeof(float) * kPoints);
+      std::memcpy(entry->second.hard.data(), hard, sizeof(float) * kPoints);
+      return;
+    }
+    SurfaceFieldCache::State::Entry made{signature, std::vector<float>(phi, phi + kPoints),
+                                         std::vector<float>(hard, hard + kPoints)};
     const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
-    cache->fresh.emplace_back(key, std::move(entry));
+    cache->fresh.emplace_back(key, std::move(made));
   }
 
   // Order-free: a sum over the particles' mixed bits.
   static std::uint64_t Signature(const CellIndex& cells, const Ranges& ranges) {
     std::uint64_t signature = 0;
     for (const auto& [b, e] : ranges) {
-      for (std::uint32_t p = b; p < e; ++p) {
-        const Eigen::Vector3f& xp = cells.x[p];
-        const std::uint64_t xy = std::uint64_t{std::bit_cast<std::uint32_t>(xp.x())} << 32 |
-                                 std::bit_cast<std::uint32_t>(xp.y());
-        const std::uint64_t zh = std::uint64_t{std::bit_cast<std::uint32_t>(xp.z())} << 32 |
-                                 std::bit_cast<std::uint32_t>(cells.h[p]);
-        signature += Mix(Mix(xy) ^ zh);
-      }
+      for (std::uint32_t p = b; p < e; ++p) signature += cells.mixed[p];
     }
     return signature;
   }
@@ -250,48 +383,22 @@ struct ParticleField {
   // Adds the particles' kernel weights to the sums at the brick's points within R of each.
   void Splat(const CellIndex& cells, const Ranges& ranges, const Eigen::Vector3d& lo, Sums& sums) const {
     if (ranges.empty()) return;
-    const double v = o.voxel, R = o.support;
-    const float inv_r2 = static_cast<float>(1.0 / (R * R));
-    float* w = sums.data();
-    float* wx = w + kPoints;
-    float* wy = wx + kPoints;
-    float* wz = wy + kPoints;
-    float* wh = wz + kPoints;
-    // The points' coordinates along each axis.
-    std::array<std::array<float, kSide>, 3> g;
+    SplatGrid grid;
+    grid.r = static_cast<float>(o.support);
+    grid.inv_r2 = static_cast<float>(1.0 / (o.support * o.support));
+    grid.inv_voxel = static_cast<float>(1.0 / o.voxel);
     for (int a = 0; a < 3; ++a) {
-      for (int i = 0; i < kSide; ++i) g[a][i] = static_cast<float>(lo[a] + i * v);
+      grid.lo[a] = static_cast<float>(lo[a]);
+      for (int i = 0; i < kSide; ++i) grid.g[a][i] = static_cast<float>(lo[a] + i * o.voxel);
     }
     for (const auto& [b, e] : ranges) {
-      for (std::uint32_t p = b; p < e; ++p) {
-        const Eigen::Vector3f& xp = cells.x[p];
-        int a0[3], a1[3];
-        for (int a = 0; a < 3; ++a) {
-          const double rel = (double(xp[a]) - lo[a]) / v;
-          a0[a] = std::max(0, static_cast<int>(std::ceil(rel - R / v)));
-          a1[a] = std::min(kBrick, static_cast<int>(std::floor(rel + R / v)));
-        }
-        const float hp = cells.h[p];
-        for (int k = a0[2]; k <= a1[2]; ++k) {
-          const float dz = g[2][k] - xp.z();
-          for (int j = a0[1]; j <= a1[1]; ++j) {
-            const float dy = g[1][j] - xp.y();
-            const float dyz = dy * dy + dz * dz;
-            // Branch-free along the row, so that it vectorises: outside R the weight is 0.
-            const int row = (k * kSide + j) * kSide;
-            for (int i = a0[0]; i <= a1[0]; ++i) {
-              const float dx = g[0][i] - xp.x();
-              const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * inv_r2);
-              const float kw = q * q * q;
-              w[row + i] += kw;
-              wx[row + i] += kw * xp.x();
-              wy[row + i] += kw * xp.y();
-              wz[row + i] += kw * xp.z();
-              wh[row + i] += kw * hp;
-            }
-          }
-        }
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+      if (detail::CpuHasAvx2()) {
+        SplatRunAvx2(cells.x.data() + b, cells.h.data() + b, e - b, grid, sums.data());
+        continue;
       }
+#endif
+      SplatRunPortable(cells.x.data() + b, cells.h.data() + b, e - b, grid, sums.data());
     }
   }
 
@@ -432,6 +539,8 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->fresh_clips.clear();
     kept->fresh_still.clear();
     kept->still_used.clear();
+    kept->still_remade.clear();
+    kept->evaluated = 0;
     kept->reused = kept->bricks = kept->reused_still = 0;
   }
   if (x.empty()) {
@@ -495,7 +604,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
   if (kept) {
     // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
     kept->bricks = bricks.size();
-    kept->reused = bricks.size() - kept->fresh.size();
+    kept->reused = bricks.size() - kept->evaluated.load();
     for (auto& [key, entry] : kept->fresh) kept->entries[key] = std::move(entry);
     kept->fresh.clear();
     for (auto& [key, clip] : kept->fresh_clips) kept->clips.emplace(key, std::move(clip));
@@ -503,6 +612,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     // Still sums are kept only where moving blood is now: where it has gone, the brick's whole
     // field is reused while nothing changes, and they would only hold memory.
     kept->reused_still = kept->still_used.size();
+    kept->still_used.insert(kept->still_used.end(), kept->still_remade.begin(), kept->still_remade.end());
     for (auto& [key, sums] : kept->fresh_still) {
       kept->still_used.push_back(key);
       kept->still_sums[key] = std::move(sums);
