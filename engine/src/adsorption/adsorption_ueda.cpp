@@ -19,8 +19,9 @@ double AdsorptionUeda::Acceleration(const AdsorptionParams& p, double d) {
 
 void AdsorptionUeda::Run(SimState& s) {
   auto& ps = s.ps;
-  ParallelFor("adsorption", ps.Size(), [&](std::size_t i) {
-    if (ps.side[i] == 0 || s.IsFrozen(i)) return;
+  ParallelFor("adsorption", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
+    if (ps.side[i] == 0) return;
     const double a = Acceleration(p_, ps.skin_d[i]);
     if (a > 0) ps.a[i] -= static_cast<float>(a) * ps.skin_n[i];
   });

@@ -20,14 +20,12 @@ double HardeningUeda::Viscosity(const HardeningParams& p, double mu_fresh, doubl
 void HardeningUeda::Run(SimState& s) {
   auto& ps = s.ps;
   const std::size_t n = ps.Size();
-  surface_.resize(n);
+  // Scab is solid: not part of the blood's free surface.
+  surface_.assign(n, 0);
   // Free surface: the colour gradient (with the skin counted as wetted) is large.
   const double threshold = kSurfaceThreshold / s.h;
-  ParallelFor("hardening_surface", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) {
-      surface_[i] = 0;  // scab is solid: not part of the blood's free surface
-      return;
-    }
+  ParallelFor("hardening_surface", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     const Eigen::Vector3d grad = ColorGradient(s, i, 1.0);
     // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
     surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;
@@ -35,8 +33,9 @@ void HardeningUeda::Run(SimState& s) {
   // Subsurface: within one kernel radius of a surface particle. Then advance the timers.
   const double rates[3] = {p_.rate_surface, p_.rate_subsurface, p_.rate_interior};
   const double dt_timer = s.dt * p_.time_scale;
-  ParallelFor("hardening_timer", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;  // congealed: its layer, timer and μ stay as they froze
+  // Congealed: its layer, timer and μ stay as they froze.
+  ParallelFor("hardening_timer", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     Layer layer = Layer::kInterior;
     if (surface_[i]) {
       layer = Layer::kSurface;

@@ -167,7 +167,10 @@ void Integrate::Run(SimState& s) {
   s.dt = dt;
 
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
-  ParallelFor("integrate", n, [&](std::size_t i) {
+  // Over the moving particles: scab is at rest (the neighbours stage zeroed its velocity), and
+  // so is one that congealed in this step.
+  ParallelFor("integrate", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     if (s.IsFrozen(i)) {
       ps.v[i].setZero();
       return;
@@ -193,13 +196,15 @@ void Integrate::Run(SimState& s) {
     // then the move.
     if (implicit_viscosity_) implicit_viscosity_->Solve(s, dt);
     if (implicit_pressure_) implicit_pressure_->SolveDensity(s, dt);
-    ParallelFor("integrate_move", n, [&](std::size_t i) {
+    ParallelFor("integrate_move", s.MovingCount(), [&](std::size_t k) {
+      const std::size_t i = s.MovingAt(k);
       if (!s.IsFrozen(i)) ps.x[i] += dt * ps.v[i];
     });
   }
 
   leaving_.assign(n, 0);
-  ParallelFor("integrate_boundary", n, [&](std::size_t i) {
+  ParallelFor("integrate_boundary", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     if (s.IsFrozen(i)) return;  // it has not moved
     if (s.skin) UpdateSkinContact(s, i, true);
     for (int a = 0; a < 3; ++a) {
@@ -245,6 +250,7 @@ void NeighborSearch::Run(SimState& s) {
   if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
     for (std::size_t i = 0; i < n; ++i) {
       if (!s.IsFrozen(i)) s.moving_index.push_back(static_cast<std::uint32_t>(i));
+      else s.ps.v[i].setZero();  // scab is at rest
     }
     if (s.moving_index.size() < n) {
       frozen_.assign(n, 1);

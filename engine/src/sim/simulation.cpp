@@ -403,7 +403,8 @@ FrameStats Simulation::AdvanceFrame() {
           a.v2 = ps.v[i].squaredNorm();
           a.ke = 0.5 * s.mass * a.v2;
           a.pe = -s.mass * g.dot(ps.x[i]);
-          if (s.skin) {
+          // Scab does not move, and was put outside the skin when it last did.
+          if (s.skin && !s.IsFrozen(i)) {
             const SkinSample q = s.skin->Query(ps.x[i]);
             const bool inside = s.skin->IsClosed()
                                     ? q.distance < 0

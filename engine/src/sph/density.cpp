@@ -8,8 +8,9 @@ namespace bleedsim::detail {
 void DensityMueller2003::Run(SimState& s) {
   auto& ps = s.ps;
   const double w0 = s.kernels.Poly6(0.0);
-  ParallelFor("density", ps.Size(), [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;  // scab has no list; its density stays as it froze
+  // Scab has no list; its density stays as it froze.
+  ParallelFor("density", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     double sum = w0;
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       sum += s.kernels.Poly6(s.grid.Delta(ps.x[i], ps.x[j]).squaredNorm());

@@ -142,8 +142,13 @@ void PressureDfsph::Correct(SimState& s, double dt) {
 }
 
 void PressureDfsph::CopyVelocities(const SimState& s) {
-  vf_.resize(s.ps.Size());
-  ParallelFor("dfsph_copy", s.ps.Size(), [&](std::size_t i) { vf_[i] = s.ps.v[i].cast<float>(); });
+  // Scab is at rest (the neighbours stage zeroes its velocity).
+  if (s.MovingCount() < s.ps.Size()) vf_.assign(s.ps.Size(), Eigen::Vector3f::Zero());
+  else vf_.resize(s.ps.Size());
+  ParallelFor("dfsph_copy", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
+    vf_[i] = s.ps.v[i].cast<float>();
+  });
 }
 
 void PressureDfsph::Run(SimState& s) {
@@ -166,9 +171,10 @@ void PressureDfsph::Run(SimState& s) {
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const double rate_sum = ParallelReduce(
-      "dfsph_factor", n, 0.0,
-      [&](std::size_t i) {
-        if (s.IsFrozen(i)) return 0.0;  // scab: k_ = 0, no list, no pairs; its density stays
+      "dfsph_factor", s.MovingCount(), 0.0,
+      [&](std::size_t a) {
+        // Over the moving particles: scab has k_ = 0, no list, no pairs; its density stays.
+        const std::size_t i = s.MovingAt(a);
         // The density of MCG03 eq. (3) with the walls' share (DensityMueller2003, which this
         // pass replaces), and the walls' gradient sum.
         Vector3d boundary = Vector3d::Zero();

@@ -36,13 +36,14 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
 
   // Colour-field normals; the skin counts as blood in proportion to its wetting.
   normals_.resize(n);
-  ParallelFor("surface_tension_normals", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;  // scab is solid: it has no list and no colour normal
+  // Scab is solid: it has no list and no colour normal.
+  ParallelFor("surface_tension_normals", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
   });
 
-  ParallelFor("surface_tension_force", n, [&](std::size_t i) {
-    if (s.IsFrozen(i)) return;
+  ParallelFor("surface_tension_force", s.MovingCount(), [&](std::size_t k) {
+    const std::size_t i = s.MovingAt(k);
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
     const Eigen::Vector3d ni = normals_[i].cast<double>();
     for (const std::uint32_t j : s.grid.Neighbors(i)) {

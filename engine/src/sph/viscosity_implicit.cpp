@@ -81,12 +81,12 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // one forward step v = v* − dt·L v* is as good and many times cheaper: fresh blood at the
   // pressure's step. Stiffer blood gets the backward solve.
   const float mu_max = ParallelReduce(
-      "viscosity_max", n, 0.0f, [&](std::size_t i) { return s.IsFrozen(i) ? 0.0f : ps.mu[i]; },
+      "viscosity_max", s.MovingCount(), 0.0f, [&](std::size_t k) { return ps.mu[s.MovingAt(k)]; },
       [](float a, float b) { return std::max(a, b); });
   if (dt * mu_max / (s.rho0 * s.spacing * s.spacing) <= kExplicitStiffness) {
     b_.assign(ps.v.begin(), ps.v.end());
-    ParallelFor("viscosity_forward", n, [&](std::size_t i) {
-      if (s.IsFrozen(i)) return;
+    ParallelFor("viscosity_forward", s.MovingCount(), [&](std::size_t k) {
+      const std::size_t i = s.MovingAt(k);
       Vector3d pull;
       Vector3d lv = WallFriction(s, i, pull) * b_[i] - pull;
       for (const std::uint32_t j : s.grid.Neighbors(i)) {
