@@ -5,6 +5,8 @@
 // kernel [Wendland 1995] in the slit's (s, n) section.
 #include "wounds/wound_stage.h"
 
+#include "core/parallel.h"
+
 #include "sph/stages.h"
 
 #include <bleedsim/simulation.h>
@@ -247,7 +249,10 @@ void WoundModel::Substep(double h, double t) {
     std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
     for (std::size_t i = 0; i < n; ++i) cell_items_[fill[cell_of(x_[i])]++] = static_cast<std::uint32_t>(i);
   }
-  const auto for_neighbors = [&](std::size_t i, auto&& fn) {
+  // Each pair within the support once (j > i), for both sums below.
+  const double support2 = support_ * support_;
+  pairs_.clear();
+  for (std::size_t i = 0; i < n; ++i) {
     const int cs = std::clamp(static_cast<int>(x_[i].x() / support_), 0, cells_s_ - 1);
     const int cn = std::clamp(static_cast<int>(-x_[i].y() / support_), 0, cells_n_ - 1);
     for (int a = std::max(0, cs - 1); a <= std::min(cells_s_ - 1, cs + 1); ++a) {
@@ -255,34 +260,40 @@ void WoundModel::Substep(double h, double t) {
         const int c = a * cells_n_ + b;
         for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
           const std::uint32_t j = cell_items_[k];
-          if (j == i) continue;
+          if (j <= i) continue;
           const Vector2d d = x_[i] - x_[j];
-          const double r = d.norm();
-          if (r < support_) fn(j, d, r);
+          const double r2 = d.squaredNorm();
+          if (r2 < support2) pairs_.push_back({static_cast<std::uint32_t>(i), j, d, std::sqrt(r2)});
         }
       }
     }
-  };
+  }
   // Pressure p/ρ from the kernel sum: c²(ratio − 1), no tension (the opening is a free surface).
   pressure_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    double sum = Kernel(0.0);
-    for_neighbors(i, [&](std::uint32_t, const Vector2d&, double r) { sum += Kernel(r); });
-    pressure_[i] = static_cast<float>(c2 * std::max(0.0, area * sum / rest_sum_ - 1.0));
+  {
+    std::vector<double>& sum = kernel_sum_;
+    sum.assign(n, Kernel(0.0));
+    for (const Pair& q : pairs_) {
+      const double w = Kernel(q.r);
+      sum[q.i] += w;
+      sum[q.j] += w;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      pressure_[i] = static_cast<float>(c2 * std::max(0.0, area * sum[i] / rest_sum_ - 1.0));
+    }
   }
+  // Pressure and artificial viscosity, equal and opposite on the pair.
   const double a = DriveAt(t);
   accel_.assign(n, Vector2d(0.0, a));
-  for (std::size_t i = 0; i < n; ++i) {
-    Vector2d acc = Vector2d::Zero();
-    for_neighbors(i, [&](std::uint32_t j, const Vector2d& d, double r) {
-      if (r <= 0) return;
-      const Vector2d grad = KernelDerivative(r) / r * d;
-      double pij = pressure_[i] + pressure_[j];
-      const double vr = (v_[i] - v_[j]).dot(d);
-      if (vr < 0) pij -= kArtificial * sound_speed_ * support_ * vr / (r * r + 0.01 * support_ * support_);
-      acc -= area * pij * grad;
-    });
-    accel_[i] += acc;
+  for (const Pair& q : pairs_) {
+    if (q.r <= 0) continue;
+    const Vector2d grad = KernelDerivative(q.r) / q.r * q.d;
+    double pij = pressure_[q.i] + pressure_[q.j];
+    const double vr = (v_[q.i] - v_[q.j]).dot(q.d);
+    if (vr < 0) pij -= kArtificial * sound_speed_ * support_ * vr / (q.r * q.r + 0.01 * support_ * support_);
+    const Vector2d f = area * pij * grad;
+    accel_[q.i] -= f;
+    accel_[q.j] += f;
   }
   // Symplectic Euler with the slit's drag taken implicitly (it is stiff in narrow cuts).
   for (std::size_t i = 0; i < n; ++i) {

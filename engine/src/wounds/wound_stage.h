@@ -139,6 +139,13 @@ class WoundModel {
 
   // In-vivo particles: position (s, n) and velocity.
   std::vector<Eigen::Vector2d> x_, v_;
+  struct Pair {
+    std::uint32_t i, j;  // i < j
+    Eigen::Vector2d d;   // x_i − x_j
+    double r;
+  };
+  std::vector<Pair> pairs_;
+  std::vector<double> kernel_sum_;
   std::vector<float> pressure_;
   std::vector<Eigen::Vector2d> accel_;
   std::vector<std::uint32_t> cell_start_, cell_items_;
