@@ -69,6 +69,14 @@ void Integrate::Run(SimState& s) {
   // linear in the velocities, so its largest over the step is at one of its two ends.
   const double ahead = implicit_pressure_ ? std::min(max_dt, s.stage_dt_limit) : 0.0;
   const float ahead_f = static_cast<float>(ahead);
+  // A pair's relative speed is at most the sum of its two speeds (each the larger of the step's
+  // two ends): once some pair is known to reach `closing`, a pair whose speeds sum to less cannot
+  // raise the maximum and is passed over (most blood on the skin is slow). The margin covers the
+  // float rounding of the sums.
+  speed_.assign(n, 0.0f);
+  float fastest_f = 0.0f;
+  std::atomic<float> closing{0.0f};
+  constexpr float kMargin = 1.0f + 1e-5f;
   auto extremes = [&](bool against) {
     return ParallelReduce(
         "integrate_extremes", s.MovingCount(), Extremes{},
@@ -77,20 +85,26 @@ void Integrate::Run(SimState& s) {
           const double a2 = double((ps.a[i] + g).squaredNorm());
           const Eigen::Vector3d ends[2] = {ps.v[i], ps.v[i] + ahead * (ps.a[i] + g).cast<double>()};
           const double own2 = std::max(ends[0].squaredNorm(), ends[1].squaredNorm());
-          if (!against) return Extremes{own2, a2};
+          if (!against) {
+            speed_[i] = static_cast<float>(std::sqrt(own2));
+            return Extremes{own2, a2};
+          }
           // The speed the step must resolve: against each neighbour (a frozen one is at rest),
           // or only the speed at which the pair closes (Monaghan 1997's w_ij = v_ij·x̂_ij < 0)...
           const Eigen::Vector3f vi = ps.v[i].cast<float>();
           const Eigen::Vector3f ai = ahead_f * (ps.a[i] + g);
           float rel2 = 0.0f;
           const auto nb = s.grid.Neighbors(i);
-          nb.Visit([&](const auto* idx) {
+          const float si = speed_[i];
+          float known = closing.load(std::memory_order_relaxed);
+          if ((si + fastest_f) * kMargin > known) nb.Visit([&](const auto* idx) {
             for (std::size_t k = 0; k < nb.size(); ++k) {
               const std::size_t j = idx[k];
               // A pair of moving particles is in both lists, with the same speed both ways: the
               // lower index takes it. Frozen scab has no list of its own.
               const bool frozen = s.IsFrozen(j);
               if (j < i && !frozen) continue;
+              if ((si + speed_[j]) * kMargin <= known) continue;
               const Eigen::Vector3f dv = frozen ? vi : Eigen::Vector3f(vi - ps.v[j].cast<float>());
               const Eigen::Vector3f dv_ahead = dv + (frozen ? ai : Eigen::Vector3f(ai - ahead_f * (ps.a[j] + g)));
               if (!approach) {
@@ -102,6 +116,12 @@ void Integrate::Run(SimState& s) {
               rel2 = std::max(rel2, w * w / std::max(r.squaredNorm(), 1e-30f));
             }
           });
+          if (rel2 > known * known) {
+            const float rel = std::sqrt(rel2);
+            known = closing.load(std::memory_order_relaxed);
+            while (rel > known && !closing.compare_exchange_weak(known, rel, std::memory_order_relaxed)) {
+            }
+          }
           double v2 = rel2;
           // ...and its own against the skin and the walls where it could reach their kernel
           // support within the largest step (skin_d is the band's width when farther). A boundary
@@ -144,6 +164,7 @@ void Integrate::Run(SimState& s) {
   constexpr double kRelativeGain = 1.1;
   Extremes ex = extremes(false);
   const double fastest = std::sqrt(ex.v2);
+  fastest_f = static_cast<float>(fastest);
   if (relative && (implicit_pressure_ || s.sound_speed + fastest > kRelativeGain * s.sound_speed)) {
     const double bound = 2.0 * fastest + (s.any_wall ? dom.wall_velocity.norm() : 0.0);
     const double bound_signal = implicit_pressure_ ? bound : s.sound_speed + bound;

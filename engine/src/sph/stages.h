@@ -166,6 +166,7 @@ class Integrate final : public Stage {
 
  private:
   std::vector<std::uint8_t> leaving_;
+  std::vector<float> speed_;  // each particle's larger speed of the step's two ends (scab: 0)
   ViscosityWeiler2018* implicit_viscosity_ = nullptr;
   PressureDfsph* implicit_pressure_ = nullptr;
 };
