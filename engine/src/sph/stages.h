@@ -109,11 +109,12 @@ class ViscosityWeiler2018 final : public Stage {
   double tolerance_;
   int max_iterations_;
   double correction_;  // makes the sum exact on a rest lattice (see the constructor)
-  std::vector<double> wall_;
+  std::vector<Eigen::Matrix3d> diagonal_;   // I + dt·(walls' friction + frozen neighbours' blocks)
+  std::vector<std::size_t> end_;            // per unknown, the end of its moving neighbours' pairs
   std::vector<Eigen::Vector3d> wall_pull_;
   std::vector<Eigen::Matrix3f> precond_;
   std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
-  std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: the zero slot)
+  std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: none)
   std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij
   std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown

@@ -101,9 +101,9 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     return;
   }
   // The unknowns are the moving particles' velocities (the neighbours stage's list); frozen
-  // scab is held at rest by a slot that stays 0, the last one.
+  // scab is held at rest, through the diagonal blocks below.
   const std::size_t m = s.MovingCount();
-  slot_.assign(n, static_cast<std::uint32_t>(m));
+  slot_.resize(n);
   for (std::size_t a = 0; a < m; ++a) slot_[s.MovingAt(a)] = static_cast<std::uint32_t>(a);
   // The pairs' dt·c_ij·x_ij (as √(dt·c)·x_ij, so the block is its outer product), stored once
   // per solve: every CG iteration reuses them.
@@ -112,31 +112,42 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(s.MovingAt(a)).size();
   pair_.resize(offset_[m]);
   pair_j_.resize(offset_[m]);
-  // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction.
-  wall_.resize(m);
+  // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction. A
+  // frozen neighbour (at rest) adds to the diagonal block alone: its pairs (about half of them
+  // where blood runs over scab) are summed into it once, and the iterations visit the moving
+  // neighbours' pairs only, from offset_[a] to end_[a].
   wall_pull_.resize(m);
   precond_.resize(m);
+  diagonal_.resize(m);
+  end_.resize(m);
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
-    wall_[a] = WallFriction(s, i, wall_pull_[a]);
-    Matrix3d block = Matrix3d::Identity() * (1.0 + dt * wall_[a]);
+    const double wall = WallFriction(s, i, wall_pull_[a]);
+    Matrix3d frozen = Matrix3d::Identity() * (1.0 + dt * wall);
+    Matrix3d block = Matrix3d::Zero();
     std::size_t k = offset_[a];
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const Vector3d e = std::sqrt(dt * PairCoefficient(s, i, j, r)) * r;
+      if (s.IsFrozen(j)) {
+        frozen += e * e.transpose();
+        continue;
+      }
       pair_[k] = e.cast<float>();
       pair_j_[k++] = slot_[j];
       block += e * e.transpose();
     }
-    precond_[a] = block.inverse().cast<float>();
+    end_[a] = k;
+    diagonal_[a] = frozen;
+    precond_[a] = (block + frozen).inverse().cast<float>();
   });
-  // y = (I + dt·L) x on the unknowns, and x·y with it (x's zero slot holds the scab at rest).
+  // y = (I + dt·L) x on the unknowns, and x·y with it.
   auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
     return ParallelReduce(
         "viscosity_apply", m, 0.0,
         [&](std::size_t a) {
-          Vector3d sum = x[a] * (1.0 + dt * wall_[a]);
-          for (std::size_t k = offset_[a]; k < offset_[a + 1]; ++k) {
+          Vector3d sum = diagonal_[a] * x[a];
+          for (std::size_t k = offset_[a]; k < end_[a]; ++k) {
             const Vector3d e = pair_[k].cast<double>();
             sum += e * e.dot(x[a] - x[pair_j_[k]]);
           }
@@ -149,13 +160,11 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // Backward Euler with moving walls: (I + dt·L + dt·W) v' = v* + dt·W v_wall, by
   // preconditioned conjugate gradients from v* (the velocity without viscosity).
   b_.resize(m);
-  x_.resize(m + 1);
+  x_.resize(m);
   r_.resize(m);
   z_.resize(m);
-  p_.resize(m + 1);
+  p_.resize(m);
   q_.resize(m);
-  x_[m].setZero();
-  p_[m].setZero();
   ParallelFor("viscosity_rhs", m, [&](std::size_t a) {
     b_[a] = ps.v[s.MovingAt(a)] + dt * wall_pull_[a];
     // With the last step's viscous acceleration, which varies little from step to step (a
