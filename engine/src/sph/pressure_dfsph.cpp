@@ -34,6 +34,7 @@ struct FactorSums {
   float squares = 0.0f;                            // Σ |m∇W_ij|²
   float rate = 0.0f;                               // Σ (v_i − v_j)·m∇W_ij
   double kernel = 0.0;                             // Σ (h² − r²)³ (poly6 without its constant)
+  Eigen::Vector3f still = Eigen::Vector3f::Zero(); // Σ m∇W_ij over the frozen neighbours
 };
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
@@ -56,8 +57,8 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
 template <class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
-    const Eigen::Vector3f& vi, float h, float h2, float grad_scale, std::uint32_t* out_j,
-    Eigen::Vector3f* out_g, float* out_len, FactorSums& acc) {
+    const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
+    std::uint32_t* out_j, Eigen::Vector3f* out_g, std::size_t& out_count, float* out_len, FactorSums& acc) {
   const std::size_t m8 = m & ~std::size_t{7};
   if (m8 == 0) return 0;
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
@@ -68,7 +69,10 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   const __m256d all_pd = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
+  __m256 fgx = zero, fgy = zero, fgz = zero;
+  const __m256 vthreshold = _mm256_set1_ps(threshold);
   alignas(32) float gx[8], gy[8], gz[8];
+  alignas(32) std::uint32_t jj[8];
   for (std::size_t c = 0; c < m8; c += 8) {
     const __m256i idx = LoadIndices(j + c);
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
@@ -91,11 +95,21 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
     _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + c), idx);
+    // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
+    const __m256 frozen = _mm256_cmp_ps(_mm256_i32gather_ps(timer, idx, 4), vthreshold, _CMP_GE_OQ);
+    fgx = _mm256_add_ps(fgx, _mm256_and_ps(frozen, g0));
+    fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
+    fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
+    const int frozen_bits = _mm256_movemask_ps(frozen);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
     _mm256_store_ps(gx, g0);
     _mm256_store_ps(gy, g1);
     _mm256_store_ps(gz, g2);
-    for (int l = 0; l < 8; ++l) out_g[c + l] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+    for (int l = 0; l < 8; ++l) {
+      out_j[out_count] = jj[l];
+      out_g[out_count] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+      out_count += (frozen_bits >> l & 1) ^ 1;
+    }
     sgx = _mm256_add_ps(sgx, g0);
     sgy = _mm256_add_ps(sgy, g1);
     sgz = _mm256_add_ps(sgz, g2);
@@ -111,6 +125,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   acc.squares += HorizontalSum(ssq);
   acc.rate += HorizontalSum(srate);
   acc.kernel += HorizontalSum(skernel);
+  acc.still += Eigen::Vector3f(HorizontalSum(fgx), HorizontalSum(fgy), HorizontalSum(fgz));
   return m8;
 }
 #endif
@@ -121,7 +136,7 @@ float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
   const Eigen::Vector3f vi = vf_[i];
   float rate = vi.dot(boundary_grad_[i]);
-  for (std::size_t k = s.pair_offset[i], e = s.pair_offset[i + 1]; k < e; ++k) {
+  for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
     rate += (vi - vf_[pair_j_[k]]).dot(pair_grad_[k]);
   }
   return rate;
@@ -133,7 +148,7 @@ void PressureDfsph::Correct(SimState& s, double dt) {
     const std::size_t i = s.MovingAt(a);
     const float ki = k_[i];
     Eigen::Vector3f dv = ki * boundary_grad_[i];
-    for (std::size_t k = s.pair_offset[i], e = s.pair_offset[i + 1]; k < e; ++k) {
+    for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
       dv += (ki + k_[pair_j_[k]]) * pair_grad_[k];
     }
     ps.v[i] -= dt * dv.cast<double>();
@@ -161,6 +176,7 @@ void PressureDfsph::Run(SimState& s) {
   pair_grad_.resize(s.pair_offset[n]);
   denominator_.resize(n);
   boundary_grad_.resize(n);
+  pair_end_.resize(n);
   k_.assign(n, 0.0f);
   CopyVelocities(s);
   const double dt = s.dt;
@@ -170,6 +186,7 @@ void PressureDfsph::Run(SimState& s) {
   const bool vector = vector_kernels_ && !s.grid.AnyPeriodic() && CpuHasAvx2();
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
+  const float threshold = s.freeze_threshold;  // timer at which a particle is frozen (∞: never)
   const double rate_sum = ParallelReduce(
       "dfsph_factor", s.MovingCount(), 0.0,
       [&](std::size_t a) {
@@ -187,6 +204,7 @@ void PressureDfsph::Run(SimState& s) {
         // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
         const Eigen::Vector3f vi = vf_[i];
         const std::size_t k0 = s.pair_offset[i];
+        std::size_t kept = 0;  // the moving neighbours' pairs, from k0
         FactorSums acc;
         acc.grad = boundary_grad_[i];
         acc.rate = vi.dot(boundary_grad_[i]);
@@ -196,7 +214,8 @@ void PressureDfsph::Run(SimState& s) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
             c = FactorPairsAvx2(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale,
-                                pair_j_.data() + k0, pair_grad_.data() + k0, s.pair_length.data() + k0, acc);
+                                ps.timer.data(), threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept,
+                                s.pair_length.data() + k0, acc);
           }
 #endif
           for (; c < nb.size(); ++c) {
@@ -214,13 +233,23 @@ void PressureDfsph::Run(SimState& s) {
               }
             }
             s.pair_length[k0 + c] = len;
-            pair_j_[k0 + c] = j[c];
-            pair_grad_[k0 + c] = g;
+            if (ps.timer[j[c]] >= threshold) {
+              acc.still += g;
+            } else {
+              pair_j_[k0 + kept] = j[c];
+              pair_grad_[k0 + kept++] = g;
+            }
             acc.grad += g;
             acc.squares += g.squaredNorm();
             acc.rate += (vi - vf_[j[c]]).dot(g);
           }
         });
+        // Scab is at rest and its K is 0: in the solvers' iterations a frozen neighbour's pair acts
+        // as the walls do, through v_i and K_i alone. Its gradient joins the walls' sum, and the
+        // iterations visit the moving neighbours' pairs only (about half where blood runs over
+        // scab).
+        boundary_grad_[i] += acc.still;
+        pair_end_[i] = k0 + kept;
         const Eigen::Vector3f sum = acc.grad;
         const float squares = acc.squares, rate = acc.rate;
         const double kernel_sum = w0 + poly6 * acc.kernel;

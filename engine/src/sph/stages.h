@@ -77,7 +77,8 @@ class PressureDfsph final : public Stage {
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_, vf_;
-  std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]
+  std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]: the moving neighbours
+  std::vector<std::size_t> pair_end_;        // per particle, the end of its moving neighbours' pairs
   std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij
 };
 
