@@ -59,6 +59,10 @@ class SurfaceFieldCache {
   std::size_t ReusedStill() const;
   std::size_t Bricks() const;  ///< bricks of the last extraction
   void Clear();
+  /// @brief Hands back a mesh no longer needed (the last frame's): the next extraction builds its
+  /// mesh in that one's buffers. A fresh buffer costs a page fault a 4 KiB when first written,
+  /// 10 µs each on a virtual machine: about 2 ms a frame at 30,000 vertices.
+  void Recycle(SurfaceMesh&& old);
 
   struct State;
   std::unique_ptr<State> state;

@@ -295,6 +295,7 @@ const SurfaceMesh& Simulation::BuildSurface() {
   }
   const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
                                sc.surface.smoothing, sc.surface.skin_overlap};
+  impl_->surface_cache.Recycle(std::move(impl_->surface));
   impl_->surface = impl_->arena.execute([&] {
     return ExtractSurface(s.ps.x, hardening, options, s.skin.get(), &impl_->surface_cache,
                           still.empty() ? nullptr : &still);

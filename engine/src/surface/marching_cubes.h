@@ -35,6 +35,8 @@ inline constexpr std::array<int, 12> kEdgeAxis = {0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 
 inline constexpr int kBrick = 8;                      // voxels per brick side
 inline constexpr int kSide = kBrick + 1;              // points per side, the +1 face included
 inline constexpr int kPoints = kSide * kSide * kSide;
+inline constexpr std::uint16_t kRowBits = (1u << kSide) - 1;  // a row's points
+inline constexpr std::uint16_t kOwnBits = (1u << kBrick) - 1;  // a row's own points (not the +1 face)
 
 using BrickKey = std::array<std::int64_t, 3>;
 
@@ -54,6 +56,7 @@ struct MarchBrick {
   std::vector<std::array<std::uint32_t, 3>> tris;
   std::uint32_t first = 0;        // global index of its first vertex
   bool crossed = false;           // φ changes sign among its points
+  std::array<std::uint16_t, kSide * kSide> inside{};  // per row (k·9 + j), bit i: φ < 0 there
 };
 
 /// @brief Marches the bricks. `field.Evaluate(origin, phi, hardening)` fills phi[(k·9 + j)·9 + i]
@@ -62,9 +65,10 @@ struct MarchBrick {
 /// Vertex normals are ∇φ (central differences on the grid), hardening interpolated along edges.
 /// @param scratch the bricks' buffers, kept from one call to the next (a stream of frames: the
 /// allocations are made once, not each frame), or nullptr.
+/// @param spare a mesh whose buffers the result takes (left empty), or nullptr.
 template <class Field>
 SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const Field& field,
-                        std::vector<MarchBrick>* scratch = nullptr) {
+                        std::vector<MarchBrick>* scratch = nullptr, SurfaceMesh* spare = nullptr) {
   const CubeCases& cases = CubeCases::Get();
   const std::size_t nb = bricks.size();
   std::unordered_map<std::uint64_t, std::uint32_t> index;
@@ -122,21 +126,36 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
       }
       return g;
     };
+    // The inside points of each row along x, a bit each (bit i: φ < 0 at point i).
+    std::uint16_t any = 0, all = kRowBits;
+    for (int row = 0; row < kSide * kSide; ++row) {
+      unsigned bits = 0;
+      for (int i = 0; i < kSide; ++i) bits |= unsigned{L.phi[row * kSide + i] < 0} << i;
+      L.inside[row] = static_cast<std::uint16_t>(bits);
+      any = static_cast<std::uint16_t>(any | bits);
+      all = static_cast<std::uint16_t>(all & bits);
+    }
     // A brick whose points are all inside or all outside has no crossing edge, nor has any
     // cube of a neighbour that reaches its points (their edges there join its points).
-    L.crossed = std::any_of(L.phi.begin(), L.phi.end(), [](float v) { return v < 0; }) &&
-                std::any_of(L.phi.begin(), L.phi.end(), [](float v) { return !(v < 0); });
+    L.crossed = any != 0 && all != kRowBits;
     if (!L.crossed) return;
-    L.vid.assign(kBrick * kBrick * kBrick * 3, -1);
+    // Only the crossing edges' entries are set, and only they are read.
+    L.vid.resize(kBrick * kBrick * kBrick * 3);
     for (int k = 0; k < kBrick; ++k) {
       for (int j = 0; j < kBrick; ++j) {
+        // The crossing edges that start at this row's own points, along each axis.
+        const std::uint16_t row = L.inside[k * kSide + j];
+        const std::uint16_t cross[3] = {static_cast<std::uint16_t>((row ^ (row >> 1)) & kOwnBits),
+                                        static_cast<std::uint16_t>((row ^ L.inside[k * kSide + j + 1]) & kOwnBits),
+                                        static_cast<std::uint16_t>((row ^ L.inside[(k + 1) * kSide + j]) & kOwnBits)};
+        if ((cross[0] | cross[1] | cross[2]) == 0) continue;
         for (int i = 0; i < kBrick; ++i) {
           const int here = (k * kSide + j) * kSide + i;
           const float a = L.phi[here];
           const int next[3] = {here + 1, here + kSide, here + kSide * kSide};
           for (int axis = 0; axis < 3; ++axis) {
+            if (!(cross[axis] >> i & 1)) continue;
             const float c = L.phi[next[axis]];
-            if ((a < 0) == (c < 0)) continue;
             const float t = std::clamp(a / (a - c), 0.0f, 1.0f);
             Eigen::Vector3d p(static_cast<double>(o[0] + i), static_cast<double>(o[1] + j),
                               static_cast<double>(o[2] + k));
@@ -153,7 +172,8 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
       }
     }
   });
-  SurfaceMesh mesh;
+  // Built in the spare mesh's buffers where one is given (their pages are already touched).
+  SurfaceMesh mesh = spare ? std::move(*spare) : SurfaceMesh{};
   std::uint32_t total = 0;
   for (auto& L : local) {
     L.first = total;
@@ -189,12 +209,14 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
     };
     for (int k = 0; k < kBrick; ++k) {
       for (int j = 0; j < kBrick; ++j) {
+        // The cubes of a row take their corners from four rows of points.
+        const std::uint16_t r[4] = {L.inside[k * kSide + j], L.inside[k * kSide + j + 1],
+                                    L.inside[(k + 1) * kSide + j], L.inside[(k + 1) * kSide + j + 1]};
+        if ((r[0] | r[1] | r[2] | r[3]) == 0 || (r[0] & r[1] & r[2] & r[3]) == kRowBits) continue;
         for (int i = 0; i < kBrick; ++i) {
+          // Corner (dx, dy, dz) is bit dx + 2dy + 4dz.
           int c = 0;
-          for (int corner = 0; corner < 8; ++corner) {
-            const int ci = i + (corner & 1), cj = j + (corner >> 1 & 1), ck = k + (corner >> 2 & 1);
-            if (L.phi[(ck * kSide + cj) * kSide + ci] < 0) c |= 1 << corner;
-          }
+          for (int q = 0; q < 4; ++q) c |= (r[q] >> i & 3) << (2 * q);
           if (c == 0 || c == 255) continue;
           const auto& list = cases.tris[c];
           for (int t = 0; list[t] >= 0; t += 3) {
@@ -210,10 +232,12 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
       }
     }
   });
-  std::size_t nt = 0;
-  for (const auto& L : local) nt += L.tris.size();
-  mesh.triangles.reserve(nt);
-  for (const auto& L : local) mesh.triangles.insert(mesh.triangles.end(), L.tris.begin(), L.tris.end());
+  std::vector<std::size_t> tri_first(nb + 1, 0);
+  for (std::size_t b = 0; b < nb; ++b) tri_first[b + 1] = tri_first[b] + local[b].tris.size();
+  mesh.triangles.resize(tri_first[nb]);
+  ParallelFor("surface_gather_triangles", nb, [&](std::size_t b) {
+    std::copy(local[b].tris.begin(), local[b].tris.end(), mesh.triangles.begin() + tri_first[b]);
+  });
   return mesh;
 }
 

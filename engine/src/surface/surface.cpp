@@ -119,7 +119,7 @@ namespace {
 // Taubin smoothing's adjacency (CSR: start, adj; fill a cursor per vertex) and vertex buffers.
 struct SmoothBuffers {
   std::vector<std::uint32_t> start, adj, fill;
-  std::vector<Eigen::Vector3f> next, n;
+  std::vector<Eigen::Vector3f> next;
 };
 
 }  // namespace
@@ -148,6 +148,7 @@ struct SurfaceFieldCache::State {
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
   std::vector<detail::MarchBrick> march;  // the marching's per-brick buffers, kept
   SmoothBuffers smooth;                   // and smoothing's
+  SurfaceMesh spare;                      // a mesh handed back, whose buffers the next one takes
   std::vector<std::uint64_t> still_used;    // bricks whose still sums this extraction took
   std::vector<std::uint64_t> still_remade;  // and those it made anew in place
   std::atomic<std::size_t> evaluated{0};    // bricks whose φ this extraction computed
@@ -159,6 +160,7 @@ SurfaceFieldCache::~SurfaceFieldCache() = default;
 std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
 std::size_t SurfaceFieldCache::ReusedStill() const { return state->reused_still; }
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
+void SurfaceFieldCache::Recycle(SurfaceMesh&& old) { state->spare = std::move(old); }
 void SurfaceFieldCache::Clear() {
   state->entries.clear();
   state->march.clear();
@@ -466,7 +468,7 @@ struct ParticleField {
 // (3.6 → 1.7 ms a frame at 25,000 vertices).
 void Smooth(SurfaceMesh& m, int passes, SmoothBuffers& b) {
   const std::size_t nv = m.vertices.size();
-  auto& [start, adj, fill, next, n] = b;
+  auto& [start, adj, fill, next] = b;
   start.assign(nv + 1, 0);
   for (const auto& t : m.triangles) {
     for (int e = 0; e < 3; ++e) start[t[e] + 1] += 2;
@@ -495,14 +497,16 @@ void Smooth(SurfaceMesh& m, int passes, SmoothBuffers& b) {
     });
     m.vertices.swap(next);
   }
-  n.assign(nv, Eigen::Vector3f::Zero());
-  for (const auto& t : m.triangles) {
-    const Eigen::Vector3f fn = (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]);
-    for (int e = 0; e < 3; ++e) n[t[e]] += fn;
-  }
-  for (std::size_t i = 0; i < nv; ++i) {
-    if (n[i].squaredNorm() > 0) m.normals[i] = n[i].normalized();
-  }
+  // A vertex's adjacency holds each of its triangles' other two corners in order: its
+  // area-weighted normal is the sum of those triangles' cross products, vertex by vertex.
+  detail::ParallelFor("surface_normals", nv, [&](std::size_t i) {
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    const Eigen::Vector3f& xi = m.vertices[i];
+    for (std::uint32_t k = start[i]; k < start[i + 1]; k += 2) {
+      sum += (m.vertices[adj[k]] - xi).cross(m.vertices[adj[k + 1]] - xi);
+    }
+    if (sum.squaredNorm() > 0) m.normals[i] = sum.normalized();
+  });
 }
 
 }  // namespace
@@ -600,7 +604,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     }
   }
   SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{moving, stills, o, skin, kept},
-                                         kept ? &kept->march : nullptr);
+                                         kept ? &kept->march : nullptr, kept ? &kept->spare : nullptr);
   if (kept) {
     // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
     kept->bricks = bricks.size();

@@ -224,6 +224,24 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
   }
 }
 
+TEST(Surface, AMeshHandedBackIsRebuiltInItsBuffersTheSame) {
+  // A large blob's mesh handed back, then a small one's built in its buffers: the small mesh is
+  // the one built afresh (no vertex or triangle left over from the large one).
+  const double dx = 0.001;
+  const SurfaceOptions o{0.5 * dx, 0.75 * dx, 2 * dx, 2, 0.0};
+  const auto large = Block(8, dx, Eigen::Vector3d::Zero());
+  const auto small = Block(3, dx, Eigen::Vector3d(0.0002, 0.0001, 0.0003));
+  SurfaceFieldCache cache;
+  SurfaceMesh big = ExtractSurface(large, {}, o, nullptr, &cache);
+  const std::size_t big_vertices = big.vertices.size();
+  cache.Recycle(std::move(big));
+  const SurfaceMesh rebuilt = ExtractSurface(small, {}, o, nullptr, &cache);
+  ExpectSameMesh(rebuilt, ExtractSurface(small, {}, o));
+  EXPECT_LT(rebuilt.vertices.size(), big_vertices / 2);
+  EXPECT_EQ(rebuilt.normals.size(), rebuilt.vertices.size());
+  EXPECT_EQ(rebuilt.hardening.size(), rebuilt.vertices.size());
+}
+
 TEST(Surface, BloodOnTheSkinReachesIntoItAndStops) {
   const double dx = 0.001;
   const auto plane = PlaneSkin(dx);
