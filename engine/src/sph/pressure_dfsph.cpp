@@ -54,7 +54,7 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
 // first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
 // double and rounded, as in the scalar loop; the kernel sums are in float lanes.
-template <class Index>
+template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
@@ -95,20 +95,26 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
     _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
-    // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
-    const __m256 frozen = _mm256_cmp_ps(_mm256_i32gather_ps(timer, idx, 4), vthreshold, _CMP_GE_OQ);
-    fgx = _mm256_add_ps(fgx, _mm256_and_ps(frozen, g0));
-    fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
-    fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
-    const int frozen_bits = _mm256_movemask_ps(frozen);
-    _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
     _mm256_store_ps(gx, g0);
     _mm256_store_ps(gy, g1);
     _mm256_store_ps(gz, g2);
-    for (int l = 0; l < 8; ++l) {
-      out_j[out_count] = jj[l];
-      out_g[out_count] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
-      out_count += (frozen_bits >> l & 1) ^ 1;
+    if constexpr (kAnyFrozen) {
+      _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
+      // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
+      const __m256 frozen = _mm256_cmp_ps(_mm256_i32gather_ps(timer, idx, 4), vthreshold, _CMP_GE_OQ);
+      fgx = _mm256_add_ps(fgx, _mm256_and_ps(frozen, g0));
+      fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
+      fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
+      const int frozen_bits = _mm256_movemask_ps(frozen);
+      for (int l = 0; l < 8; ++l) {
+        out_j[out_count] = jj[l];
+        out_g[out_count] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+        out_count += (frozen_bits >> l & 1) ^ 1;
+      }
+    } else {
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), idx);
+      for (int l = 0; l < 8; ++l) out_g[out_count + l] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+      out_count += 8;
     }
     sgx = _mm256_add_ps(sgx, g0);
     sgy = _mm256_add_ps(sgy, g1);
@@ -187,6 +193,7 @@ void PressureDfsph::Run(SimState& s) {
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const float threshold = s.freeze_threshold;  // timer at which a particle is frozen (∞: never)
+  const bool any_frozen = s.MovingCount() < n;
   const double rate_sum = ParallelReduce(
       "dfsph_factor", s.MovingCount(), 0.0,
       [&](std::size_t a) {
@@ -213,9 +220,13 @@ void PressureDfsph::Run(SimState& s) {
           std::size_t c = 0;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
-            c = FactorPairsAvx2(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale,
-                                ps.timer.data(), threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept,
-                                s.pair_length.data() + k0, acc);
+            // (Without scab, the kernel without the timers' gather.)
+            c = any_frozen ? FactorPairsAvx2<true>(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2,
+                                                   grad_scale, ps.timer.data(), threshold, pair_j_.data() + k0,
+                                                   pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc)
+                           : FactorPairsAvx2<false>(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2,
+                                                    grad_scale, ps.timer.data(), threshold, pair_j_.data() + k0,
+                                                    pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc);
           }
 #endif
           for (; c < nb.size(); ++c) {
@@ -233,7 +244,7 @@ void PressureDfsph::Run(SimState& s) {
               }
             }
             s.pair_length[k0 + c] = len;
-            if (ps.timer[j[c]] >= threshold) {
+            if (any_frozen && ps.timer[j[c]] >= threshold) {
               acc.still += g;
             } else {
               pair_j_[k0 + kept] = j[c];
