@@ -50,6 +50,7 @@ void HardeningUeda::Run(SimState& s) {
     ps.layer[i] = layer;
     ps.timer[i] += static_cast<float>(rates[static_cast<int>(layer)] * dt_timer);
     ps.mu[i] = static_cast<float>(Viscosity(p_, mu_fresh_, ps.timer[i]));
+    if (s.IsFrozen(i)) ps.v[i].setZero();  // congealed now: it stops where it is
   });
 }
 
