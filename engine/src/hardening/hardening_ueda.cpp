@@ -24,9 +24,14 @@ void HardeningUeda::Run(SimState& s) {
   surface_.assign(n, 0);
   // Free surface: the colour gradient (with the skin counted as wetted) is large.
   const double threshold = kSurfaceThreshold / s.h;
+  // The gradient at the step's start, from surface tension where it counted the skin as wetted
+  // too: a layer classed one step late, against a second pass over every pair.
+  const bool reuse = s.color_normals && s.color_normals_step == s.step && s.color_normals_weight == 1.0 &&
+                     s.color_normals->size() == n;
   ParallelFor("hardening_surface", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    const Eigen::Vector3d grad = ColorGradient(s, i, 1.0);
+    const Eigen::Vector3d grad =
+        reuse ? Eigen::Vector3d((*s.color_normals)[i].cast<double>() / s.h) : ColorGradient(s, i, 1.0);
     // Sparse particles (spray, lone drops: the support is mostly empty) are surface too.
     surface_[i] = (grad.norm() >= threshold || ps.rho[i] < kSparseDensity * s.rho0) ? 1 : 0;
   });

@@ -53,6 +53,12 @@ struct SimState {
   // pair_offset[i]; valid in the step pair_length_step only. The pressure stage fills it (DFSPH
   // always, the equations of state where want_pair_length) and the explicit viscosity reads it.
   std::vector<std::size_t> pair_offset;
+  // Surface tension's colour-field normals h·∇c of this step (at the positions before the move),
+  // with the weight they gave the skin and walls: hardening takes them where its weight (1) is
+  // the same, instead of summing the gradient again. Valid in the step color_normals_step only.
+  const std::vector<Eigen::Vector3f>* color_normals = nullptr;
+  double color_normals_weight = -1.0;
+  long color_normals_step = -1;
   std::vector<float> pair_length;
   long pair_length_step = -1;
   bool want_pair_length = false;

@@ -1,6 +1,7 @@
 // Stage physics in small set-ups: adsorption (eq. 3), hardening curve and layers, guards.
 #include "sph/stages.h"
 
+#include <algorithm>
 #include <bleedsim/errors.h>
 #include <bleedsim/simulation.h>
 
@@ -104,6 +105,37 @@ TEST(Hardening, SlabHasSurfaceOnTopSubsurfaceBelowAndInteriorAtTheSkin) {
     EXPECT_EQ(checked[1], 144);
     EXPECT_EQ(checked[2], 9 * 144);
   }
+}
+
+TEST(Hardening, LayersAreTheSameFromSurfaceTensionsGradient) {
+  // With surface tension on and the skin fully wetted, hardening takes surface tension's colour
+  // gradient of the step (before the move) instead of its own: the slab's layers after a step
+  // are those without surface tension, where hardening sums the gradient itself.
+  const double dx = 0.001;
+  std::vector<Layer> layers[2];
+  for (const double sigma : {0.0, 0.055}) {
+    SCOPED_TRACE(sigma);
+    json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}, {"wetting", 1.0}}},
+                {"hardening", json::object()},
+                {"time", {{"fps", 1000.0}}},
+                {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
+                            {"boundary", {"periodic", "open", "periodic"}}}},
+                {"blocks", {{{"min", {-0.006, 0.0, -0.006}}, {"max", {0.006, 12 * dx, 0.006}}}}}};
+    doc["fluid"]["pressure"] = "dfsph";
+    doc["fluid"]["surface_tension"] = sigma;
+    Simulation sim(LoadScene(doc));
+    const FrameStats f = sim.AdvanceFrame();
+    ASSERT_GE(f.steps, 1);
+    const auto& ps = sim.Particles();
+    std::vector<std::pair<std::uint32_t, Layer>> by_id;
+    for (std::size_t i = 0; i < ps.Size(); ++i) by_id.emplace_back(ps.id[i], ps.layer[i]);
+    std::sort(by_id.begin(), by_id.end());
+    for (const auto& [id, layer] : by_id) layers[sigma > 0].push_back(layer);
+    int surface = 0;
+    for (std::size_t i = 0; i < ps.Size(); ++i) surface += ps.layer[i] == Layer::kSurface;
+    EXPECT_EQ(surface, 144);  // the top row
+  }
+  EXPECT_EQ(layers[0], layers[1]);
 }
 
 TEST(Hardening, SurfaceTimersRunFastestAndSetMu) {

@@ -41,6 +41,9 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
     const std::size_t i = s.MovingAt(k);
     normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
   });
+  s.color_normals = &normals_;
+  s.color_normals_weight = wetting_;
+  s.color_normals_step = s.step;
 
   ParallelFor("surface_tension_force", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
