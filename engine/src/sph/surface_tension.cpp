@@ -45,13 +45,17 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   s.color_normals_weight = wetting_;
   s.color_normals_step = s.step;
 
+  // The pairs' lengths from the pressure stage where it made them this step (DFSPH always).
+  const bool lengths = s.pair_length_step == s.step && s.pair_offset.size() == n + 1;
   ParallelFor("surface_tension_force", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
     const Eigen::Vector3d ni = normals_[i].cast<double>();
+    const float* len_of = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
+    std::size_t c = 0;
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Eigen::Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      const double len = r.norm();
+      const double len = len_of ? double(len_of[c++]) : r.norm();
       if (len <= 1e-12) continue;
       // K_ij of eq. (6) doubles the force at the surface; capped there, so that sparse pairs
       // (spray) are not pulled harder than a surface.
