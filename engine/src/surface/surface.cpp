@@ -181,6 +181,18 @@ struct SplatGrid {
   float r, inv_r2, inv_voxel;
 };
 
+// The rows (j0 … j1 along y, k0 … k1 along z) of a brick's points within R of a particle at
+// height py, pz.
+struct Rows {
+  int j0, j1, k0, k1;
+};
+inline Rows RowsInReach(const SplatGrid& grid, float py, float pz) {
+  const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
+  const float reach = grid.r * grid.inv_voxel;
+  return {std::max(0, static_cast<int>(std::ceil(ry - reach))), std::min(kBrick, static_cast<int>(std::floor(ry + reach))),
+          std::max(0, static_cast<int>(std::ceil(rz - reach))), std::min(kBrick, static_cast<int>(std::floor(rz + reach)))};
+}
+
 // Adds a run of particles' weights k = (1 − s²)³ to the sums at a brick's points. The points
 // within R lie in a box of rows along x; each row is taken whole (9 points, the weight clamped
 // to 0 beyond R), as the vector version below takes it.
@@ -194,15 +206,7 @@ void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t co
   const float r2 = grid.r * grid.r;
   for (std::uint32_t p = 0; p < count; ++p) {
     const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
-    int j0, j1, k0, k1;
-    {
-      const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
-      const float reach = grid.r * grid.inv_voxel;
-      j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
-      j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
-      k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
-      k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
-    }
+    const auto [j0, j1, k0, k1] = RowsInReach(grid, py, pz);
     for (int k = k0; k <= k1; ++k) {
       const float dz = grid.g[2][k] - pz;
       for (int j = j0; j <= j1; ++j) {
@@ -241,12 +245,7 @@ __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, cons
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), inv_r2 = _mm256_set1_ps(grid.inv_r2);
   for (std::uint32_t p = 0; p < count; ++p) {
     const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
-    const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
-    const float reach = grid.r * grid.inv_voxel;
-    const int j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
-    const int j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
-    const int k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
-    const int k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
+    const auto [j0, j1, k0, k1] = RowsInReach(grid, py, pz);
     const __m256 dx = _mm256_sub_ps(gx, _mm256_set1_ps(px));
     const __m256 dx2 = _mm256_mul_ps(dx, dx);
     const float dx_last = grid.g[0][kBrick] - px;
