@@ -188,14 +188,10 @@ void Integrate::Run(SimState& s) {
   s.dt = dt;
 
   std::atomic<std::size_t> bad{std::numeric_limits<std::size_t>::max()};
-  // Over the moving particles: scab is at rest (the neighbours stage zeroed its velocity), and
-  // so is one that congealed in this step.
+  // Over the moving particles: scab is at rest (the neighbours stage zeroed its velocity; one
+  // congealing in this step's hardening stops there).
   ParallelFor("integrate", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    if (s.IsFrozen(i)) {
-      ps.v[i].setZero();
-      return;
-    }
     ps.v[i] += dt * (ps.a[i] + g).cast<double>();
     if (!implicit_viscosity_ && !implicit_pressure_) ps.x[i] += dt * ps.v[i];
     if (!ps.x[i].allFinite() || !ps.v[i].allFinite()) {
@@ -219,14 +215,13 @@ void Integrate::Run(SimState& s) {
     if (implicit_pressure_) implicit_pressure_->SolveDensity(s, dt);
     ParallelFor("integrate_move", s.MovingCount(), [&](std::size_t k) {
       const std::size_t i = s.MovingAt(k);
-      if (!s.IsFrozen(i)) ps.x[i] += dt * ps.v[i];
+      ps.x[i] += dt * ps.v[i];
     });
   }
 
   leaving_.assign(n, 0);
   ParallelFor("integrate_boundary", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    if (s.IsFrozen(i)) return;  // it has not moved
     if (s.skin) UpdateSkinContact(s, i, true);
     for (int a = 0; a < 3; ++a) {
       double& x = ps.x[i][a];
@@ -280,7 +275,11 @@ void NeighborSearch::Run(SimState& s) {
       s.moving_index.clear();
     }
   }
+  // (Everything frozen is an empty list too, with nothing moving.)
+  s.all_moving = frozen_.empty();
   s.moving = s.MovingCount();
+  // Surface tension's colour normals are this step's only once it has run in it.
+  s.color_normals_step = -1;
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();

@@ -113,12 +113,13 @@ struct SimState {
   }
   float freeze_threshold = std::numeric_limits<float>::infinity();
   std::size_t moving = 0;  // particles not frozen in this step (the neighbours stage counts them)
-  /// @brief The moving particles' indices when some are frozen (empty when none is: then every
-  /// particle moves), set by the neighbours stage, for the solvers' many passes over them.
+  /// @brief The moving particles' indices when some are frozen, set by the neighbours stage for
+  /// the stages' passes over them; with none frozen, all_moving and the list is empty.
   std::vector<std::uint32_t> moving_index;
+  bool all_moving = true;
   /// @brief The number of moving particles and the k-th of them (k < MovingCount()).
-  std::size_t MovingCount() const { return moving_index.empty() ? ps.Size() : moving_index.size(); }
-  std::size_t MovingAt(std::size_t k) const { return moving_index.empty() ? k : moving_index[k]; }
+  std::size_t MovingCount() const { return all_moving ? ps.Size() : moving_index.size(); }
+  std::size_t MovingAt(std::size_t k) const { return all_moving ? k : moving_index[k]; }
 };
 
 /// @brief One stage of the step pipeline (DESIGN §2). Stages are created by name from the scene

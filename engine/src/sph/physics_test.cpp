@@ -138,6 +138,35 @@ TEST(Hardening, LayersAreTheSameFromSurfaceTensionsGradient) {
   EXPECT_EQ(layers[0], layers[1]);
 }
 
+TEST(Hardening, BlockThatHasAllCongealedStaysAsItFroze) {
+  // Once every particle is scab, a step has nothing to move: the scab's density, layer, timer,
+  // viscosity and place stay as they froze (an empty list of moving particles is not "all").
+  const double dx = 0.001;
+  json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},
+              {"hardening", {{"time_scale", 1.0e6}, {"freeze_congealed", true}}},
+              {"domain", {{"min", {-0.006, -0.01, -0.006}}, {"max", {0.006, 0.03, 0.006}},
+                          {"boundary", {"periodic", "open", "periodic"}}}},
+              {"blocks", {{{"min", {-0.003, 0.0, -0.003}}, {"max", {0.003, 4 * dx, 0.003}}}}}};
+  doc["fluid"]["pressure"] = "dfsph";
+  Simulation sim(LoadScene(doc));
+  FrameStats f = sim.AdvanceFrame();
+  ASSERT_EQ(f.congealed, f.particles);
+  const ParticleStore before = sim.Particles();
+  f = sim.AdvanceFrame();
+  ASSERT_GE(f.steps, 1);
+  const ParticleStore& after = sim.Particles();
+  ASSERT_EQ(after.Size(), before.Size());
+  for (std::size_t i = 0; i < after.Size(); ++i) {
+    ASSERT_EQ(after.id[i], before.id[i]);
+    EXPECT_EQ(after.rho[i], before.rho[i]) << i;
+    EXPECT_EQ(after.layer[i], before.layer[i]) << i;
+    EXPECT_EQ(after.timer[i], before.timer[i]) << i;
+    EXPECT_EQ(after.mu[i], before.mu[i]) << i;
+    EXPECT_EQ(after.x[i], before.x[i]) << i;
+    EXPECT_EQ(after.v[i].squaredNorm(), 0.0) << i;
+  }
+}
+
 TEST(Hardening, SurfaceTimersRunFastestAndSetMu) {
   const double dx = 0.001;
   json doc = {{"skin", {{"shape", "plane"}, {"size", {0.05, 0.05}}}},

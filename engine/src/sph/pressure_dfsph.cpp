@@ -267,7 +267,7 @@ void PressureDfsph::Run(SimState& s) {
         ps.rho[i] = static_cast<float>(s.mass * kernel_sum + rho);
         denominator_[i] = std::max(double(sum.squaredNorm()) + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
         ps.p[i] = 0.0f;
-        if (dt <= 0 || s.IsFrozen(i)) return 0.0;
+        if (dt <= 0) return 0.0;
         const double positive = std::max(0.0f, rate);
         k_[i] = static_cast<float>(positive / (dt * denominator_[i]));
         return positive;

@@ -18,7 +18,9 @@ struct Block {
       {"fluid", {{"spacing", 0.05}, {"rest_density", 1000.0}}},
       {"domain", {{"min", {0, 0, 0}}, {"max", {2, 2, 2}}, {"boundary", {"wall", "wall", "wall"}}}}});
   SimState s{scene, 0.1};
-  Block() {
+  /// @param scab freeze every third particle (its timer past the threshold): the factor pass then
+  /// folds their pairs into the walls' sum and packs the moving ones.
+  explicit Block(bool scab = false) {
     s.spacing = 0.05;
     s.h = 0.1;
     s.rho0 = 1000.0;
@@ -36,36 +38,42 @@ struct Block {
           s.ps.x[p] = Eigen::Vector3d(0.025 + 0.05 * i + jitter(rng), 0.025 + 0.05 * j + jitter(rng),
                                       0.025 + 0.05 * k + jitter(rng));
           s.ps.v[p] = Eigen::Vector3d(speed(rng), speed(rng), speed(rng));
+          if (scab && p % 3 == 0) s.ps.timer[p] = 2.0f;
         }
       }
     }
+    if (scab) s.freeze_threshold = 1.0f;
     s.dt = 0.002;
     NeighborSearch().Run(s);
   }
 };
 
 TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
-  Block vector, portable;
-  PressureDfsph a(0.0005, 100), b(0.0005, 100);
-  b.SetVectorKernels(false);
-  a.Run(vector.s);
-  b.Run(portable.s);
-  ASSERT_EQ(vector.s.pair_length.size(), portable.s.pair_length.size());
-  double rho_err = 0, v_err = 0, len_err = 0;
-  for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
-    rho_err = std::max(rho_err, std::abs(double(vector.s.ps.rho[i]) - portable.s.ps.rho[i]) / 1000.0);
-    v_err = std::max(v_err, (vector.s.ps.v[i] - portable.s.ps.v[i]).norm());
+  for (const bool scab : {false, true}) {
+    SCOPED_TRACE(scab ? "with scab" : "without scab");
+    Block vector(scab), portable(scab);
+    PressureDfsph a(0.0005, 100), b(0.0005, 100);
+    b.SetVectorKernels(false);
+    a.Run(vector.s);
+    b.Run(portable.s);
+    ASSERT_EQ(vector.s.pair_length.size(), portable.s.pair_length.size());
+    double rho_err = 0, v_err = 0, len_err = 0;
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+      rho_err = std::max(rho_err, std::abs(double(vector.s.ps.rho[i]) - portable.s.ps.rho[i]) / 1000.0);
+      v_err = std::max(v_err, (vector.s.ps.v[i] - portable.s.ps.v[i]).norm());
+    }
+    for (std::size_t k = 0; k < vector.s.pair_length.size(); ++k) {
+      len_err = std::max(len_err, double(std::abs(vector.s.pair_length[k] - portable.s.pair_length[k])));
+    }
+    // The same sums in another order and in float lanes: within float rounding.
+    EXPECT_LT(rho_err, 1e-5);
+    EXPECT_LT(v_err, 1e-4);  // after the divergence-free solve, velocities of order 1 m/s
+    EXPECT_LT(len_err, 1e-6);
+    // And the block is dense where it should be: interior particles near ρ0 (scab counted).
+    std::size_t mid = vector.s.ps.Size() / 2;
+    while (vector.s.IsFrozen(mid)) ++mid;
+    EXPECT_NEAR(vector.s.ps.rho[mid], 1000.0, 30.0);
   }
-  for (std::size_t k = 0; k < vector.s.pair_length.size(); ++k) {
-    len_err = std::max(len_err, double(std::abs(vector.s.pair_length[k] - portable.s.pair_length[k])));
-  }
-  // The same sums in another order and in float lanes: within float rounding.
-  EXPECT_LT(rho_err, 1e-5);
-  EXPECT_LT(v_err, 1e-4);  // after the divergence-free solve, velocities of order 1 m/s
-  EXPECT_LT(len_err, 1e-6);
-  // And the block is dense where it should be: interior particles near ρ0.
-  const double rho_mid = vector.s.ps.rho[vector.s.ps.Size() / 2];
-  EXPECT_NEAR(rho_mid, 1000.0, 30.0);
 }
 
 }  // namespace

@@ -123,14 +123,14 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
-    Matrix3d frozen = Matrix3d::Identity() * (1.0 + dt * wall);
+    Matrix3d diagonal = Matrix3d::Identity() * (1.0 + dt * wall);  // with the frozen pairs
     Matrix3d block = Matrix3d::Zero();
     std::size_t k = offset_[a];
     for (const std::uint32_t j : s.grid.Neighbors(i)) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const Vector3d e = std::sqrt(dt * PairCoefficient(s, i, j, r)) * r;
       if (s.IsFrozen(j)) {
-        frozen += e * e.transpose();
+        diagonal += e * e.transpose();
         continue;
       }
       pair_[k] = e.cast<float>();
@@ -138,8 +138,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
       block += e * e.transpose();
     }
     end_[a] = k;
-    diagonal_[a] = frozen;
-    precond_[a] = (block + frozen).inverse().cast<float>();
+    diagonal_[a] = diagonal;
+    precond_[a] = (block + diagonal).inverse().cast<float>();
   });
   // y = (I + dt·L) x on the unknowns, and x·y with it.
   auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {

@@ -5,8 +5,6 @@
 // kernel [Wendland 1995] in the slit's (s, n) section.
 #include "wounds/wound_stage.h"
 
-#include "core/parallel.h"
-
 #include "sph/stages.h"
 
 #include <bleedsim/simulation.h>
