@@ -53,7 +53,9 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
 
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
 // first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
-// double and rounded, as in the scalar loop; the kernel sums are in float lanes.
+// double and rounded, as in the scalar loop; the kernel sums are in float lanes. The pairs with
+// moving neighbours are written from out_j/out_g[out_count] on, which it advances; with
+// kAnyFrozen, a frozen neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,

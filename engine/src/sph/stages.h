@@ -76,10 +76,11 @@ class PressureDfsph final : public Stage {
   bool vector_kernels_ = true;
   std::vector<double> denominator_;
   std::vector<float> k_;
-  std::vector<Eigen::Vector3f> boundary_grad_, vf_;
+  std::vector<Eigen::Vector3f> boundary_grad_;  // the walls' gradient sum, frozen neighbours' with it
+  std::vector<Eigen::Vector3f> vf_;
   std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]: the moving neighbours
   std::vector<std::size_t> pair_end_;        // per particle, the end of its moving neighbours' pairs
-  std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij
+  std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij, to pair_end_[i]
 };
 
 /// @brief Explicit viscosity of [UOF] eq. (4) with per-particle μ, symmetrised.

@@ -392,9 +392,12 @@ struct ParticleField {
       grid.lo[a] = static_cast<float>(lo[a]);
       for (int i = 0; i < kSide; ++i) grid.g[a][i] = static_cast<float>(lo[a] + i * o.voxel);
     }
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+    const bool avx2 = detail::CpuHasAvx2();
+#endif
     for (const auto& [b, e] : ranges) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-      if (detail::CpuHasAvx2()) {
+      if (avx2) {
         SplatRunAvx2(cells.x.data() + b, cells.h.data() + b, e - b, grid, sums.data());
         continue;
       }

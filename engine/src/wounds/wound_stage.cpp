@@ -268,17 +268,14 @@ void WoundModel::Substep(double h, double t) {
   }
   // Pressure p/ρ from the kernel sum: c²(ratio − 1), no tension (the opening is a free surface).
   pressure_.resize(n);
-  {
-    std::vector<double>& sum = kernel_sum_;
-    sum.assign(n, Kernel(0.0));
-    for (const Pair& q : pairs_) {
-      const double w = Kernel(q.r);
-      sum[q.i] += w;
-      sum[q.j] += w;
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-      pressure_[i] = static_cast<float>(c2 * std::max(0.0, area * sum[i] / rest_sum_ - 1.0));
-    }
+  kernel_sum_.assign(n, Kernel(0.0));
+  for (const Pair& q : pairs_) {
+    const double w = Kernel(q.r);
+    kernel_sum_[q.i] += w;
+    kernel_sum_[q.j] += w;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    pressure_[i] = static_cast<float>(c2 * std::max(0.0, area * kernel_sum_[i] / rest_sum_ - 1.0));
   }
   // Pressure and artificial viscosity, equal and opposite on the pair.
   const double a = DriveAt(t);
