@@ -1,0 +1,32 @@
+// The surface field's splat: a run of particles' kernel weights added to a brick's points, in a
+// portable loop and, where the CPU has AVX2, eight points to a register.
+#pragma once
+
+#include "core/cpu.h"
+#include "surface/marching_cubes.h"
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cstdint>
+
+namespace bleedsim::detail {
+
+/// @brief A brick's points along each axis, and the kernel's reach.
+struct SplatGrid {
+  std::array<std::array<float, kSide>, 3> g;
+  std::array<float, 3> lo;
+  float r, inv_r2, inv_voxel;
+};
+
+/// @brief Adds the weights k = (1 − s²)³ of `count` particles at x (hardening h) to the sums at a
+/// brick's points: Σw, Σw·x, Σw·y, Σw·z, Σw·h, kPoints floats each, one after the other.
+void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
+                      float* sums);
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+/// @brief The same with AVX2 (call only where CpuHasAvx2()): the same sums to the bit.
+void SplatRunAvx2(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
+                  float* sums);
+#endif
+
+}  // namespace bleedsim::detail
