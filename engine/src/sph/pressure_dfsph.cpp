@@ -21,6 +21,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 
 namespace bleedsim::detail {
 
@@ -223,12 +224,12 @@ void PressureDfsph::Run(SimState& s) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
             // (Without scab, the kernel without the timers' gather.)
-            c = any_frozen ? FactorPairsAvx2<true>(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2,
-                                                   grad_scale, ps.timer.data(), threshold, pair_j_.data() + k0,
-                                                   pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc)
-                           : FactorPairsAvx2<false>(j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2,
-                                                    grad_scale, ps.timer.data(), threshold, pair_j_.data() + k0,
-                                                    pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc);
+            auto kernel = [&](auto frozen) {
+              return FactorPairsAvx2<decltype(frozen)::value>(
+                  j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale, ps.timer.data(),
+                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc);
+            };
+            c = any_frozen ? kernel(std::true_type{}) : kernel(std::false_type{});
           }
 #endif
           for (; c < nb.size(); ++c) {
@@ -246,7 +247,7 @@ void PressureDfsph::Run(SimState& s) {
               }
             }
             s.pair_length[k0 + c] = len;
-            if (any_frozen && ps.timer[j[c]] >= threshold) {
+            if (any_frozen && s.IsFrozen(j[c])) {
               acc.still += g;
             } else {
               pair_j_[k0 + kept] = j[c];

@@ -84,11 +84,7 @@ struct CellIndex {
     detail::ParallelFor("surface_cells_fill", n, [&](std::size_t k) {
       x[k] = pos[keyed[k].i].cast<float>();
       if (!hard.empty()) h[k] = hard[keyed[k].i];
-      const std::uint64_t xy = std::uint64_t{std::bit_cast<std::uint32_t>(x[k].x())} << 32 |
-                               std::bit_cast<std::uint32_t>(x[k].y());
-      const std::uint64_t zh = std::uint64_t{std::bit_cast<std::uint32_t>(x[k].z())} << 32 |
-                               std::bit_cast<std::uint32_t>(h[k]);
-      mixed[k] = Mix(Mix(xy) ^ zh);
+      mixed[k] = Mix(Mix(keyed[k].xy) ^ keyed[k].z);  // the position's and hardening's bits
     });
     for (std::size_t k = 0; k < keyed.size(); ++k) {
       if (k == 0 || keyed[k].cell != keyed[k - 1].cell) {
