@@ -61,6 +61,17 @@ double ViscosityWeiler2018::PairCoefficient(const SimState& s, std::size_t i, st
          s.kernels.SpikyGradScalar(r2) / (r2 + 0.01 * s.h * s.h);
 }
 
+double ViscosityWeiler2018::PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, double r2,
+                                            float length) const {
+  const double h = s.h;
+  if (double(length) >= h || r2 <= 0.0) return 0.0;
+  const double mu_i = s.ps.mu[i];
+  const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + s.ps.mu[j]);
+  const double q = h - double(length);
+  return -10.0 * correction_ * mu_ij * s.mass / (double(s.ps.rho[i]) * s.ps.rho[j]) *
+         (s.kernels.SpikyGradConstant() * q * q / double(length)) / (r2 + 0.01 * h * h);
+}
+
 double ViscosityWeiler2018::WallFriction(const SimState& s, std::size_t i, Vector3d& pull) {
   double wall = 0.0;
   pull.setZero();
@@ -120,19 +131,24 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   precond_.resize(m);
   diagonal_.resize(m);
   end_.resize(m);
+  // The pairs' lengths are the pressure stage's of this step, where it left them.
+  const bool lengths = s.pair_length_step == s.step && s.pair_offset.size() == n + 1;
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
     Matrix3d diagonal = Matrix3d::Identity() * (1.0 + dt * wall);  // with the frozen pairs
     Matrix3d block = Matrix3d::Zero();
     std::size_t k = offset_[a];
-    for (const std::uint32_t j : s.grid.Neighbors(i)) {
+    const auto nb = s.grid.Neighbors(i);
+    const float* len = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
+    for (const std::uint32_t j : nb) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      const Vector3d e = std::sqrt(dt * PairCoefficient(s, i, j, r)) * r;
+      const double c = dt * (len ? PairCoefficient(s, i, j, r.squaredNorm(), *len++) : PairCoefficient(s, i, j, r));
       if (s.IsFrozen(j)) {
-        diagonal += e * e.transpose();
+        diagonal += c * (r * r.transpose());
         continue;
       }
+      const Vector3d e = std::sqrt(c) * r;
       pair_[k] = e.cast<float>();
       pair_j_[k++] = slot_[j];
       block += e * e.transpose();
