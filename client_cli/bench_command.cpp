@@ -63,6 +63,14 @@ int BenchCommand(const BenchOptions& o) {
   std::size_t particle_steps = 0;
   double error_sum = 0.0, error_max = 0.0;
   long frames = 0;
+  // As `run` does: each frame's surface is built while the next one steps.
+  sim.SetSurfaceOverlap(sim.GetScene().surface.enabled);
+  long surfaces = 0;  // the frames whose surface time is counted
+  auto count_surface = [&] {
+    if (!sim.SurfaceOverlapped() || sim.SurfaceFrame() <= surfaces) return;
+    stages["surface"] += sim.SurfaceSeconds();
+    surfaces = sim.SurfaceFrame();
+  };
   while (sim.Time() < duration - 1e-12) {
     const std::size_t n = sim.Particles().Size();
     const FrameStats st = sim.AdvanceFrame();
@@ -71,10 +79,15 @@ int BenchCommand(const BenchOptions& o) {
     frame_wall += st.frame_wall_time;
     particle_steps += n * static_cast<std::size_t>(st.steps);
     for (const auto& [name, sec] : st.stages) stages[name] += sec;
+    count_surface();
     error_sum += st.density_error_mean;
     error_max = std::max(error_max, st.density_error_max);
     ++frames;
   }
+  const auto finish0 = std::chrono::steady_clock::now();
+  sim.FinishSurface();  // the last frame's
+  frame_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - finish0).count();
+  count_surface();
   const std::size_t peak = ProcStatusBytes("VmHWM");
   const std::size_t n = sim.Particles().Size();
   nlohmann::json out = {

@@ -6,6 +6,7 @@
 #include <bleedsim/errors.h>
 #include <bleedsim/simulation.h>
 
+#include <chrono>
 #include <cmath>
 #include <optional>
 #include <cstdio>
@@ -48,9 +49,31 @@ int RunCommand(const RunOptions& o) {
   const CameraFocus focus = FocusOn(points);
   Progress progress(duration);
   double wall = 0.0;
+  // Each frame's surface is built while the next frame steps: its stats line (with the surface's
+  // triangles and build time) and its mesh are written once it is finished, a frame later; its
+  // particles at once.
+  sim.SetSurfaceOverlap(sim.GetScene().surface.enabled);
+  struct Pending {
+    long frame = 0;
+    nlohmann::json line;
+  };
+  std::optional<Pending> pending;
+  auto write = [&](long f, nlohmann::json& line) {
+    if (sim.SurfaceOverlapped()) {
+      line["triangles"] = sim.Surface().triangles.size();
+      line["stages"]["surface"] = sim.SurfaceSeconds();
+    }
+    stats << line.dump() << "\n";
+    stats.flush();
+    if (format) {
+      WriteSurface(FrameName(o.out_dir, "frame", f, MeshFormatExtension(*format)), *format, sim.Surface(),
+                   sim.SkinField() ? &sim.SkinField()->Mesh() : nullptr, focus);
+    }
+  };
   for (long f = 1; f <= frames; ++f) {
     const FrameStats st = sim.AdvanceFrame();
     wall += st.frame_wall_time;  // stepping, meshing and the figures: what the user waits for
+    if (pending) write(pending->frame, pending->line);  // Surface() is now that frame's
     nlohmann::json line = st.ToJson();
     for (const auto& w : sim.Wounds()) {
       line["wounds"].push_back({{"index", w.index}, {"active", w.active}, {"rate", w.rate},
@@ -58,17 +81,24 @@ int RunCommand(const RunOptions& o) {
                                 {"emitted", w.emitted}, {"in_vivo", w.in_vivo},
                                 {"open_fraction", w.open_fraction}, {"held_volume", w.held_volume}});
     }
-    stats << line.dump() << "\n";
-    stats.flush();
     if (o.particles) WriteParticlesPly(FrameName(o.out_dir, "particles", f, "ply"), sim.Particles(), hardening);
-    if (format) {
-      WriteSurface(FrameName(o.out_dir, "frame", f, MeshFormatExtension(*format)), *format, sim.Surface(),
-                   sim.SkinField() ? &sim.SkinField()->Mesh() : nullptr, focus);
+    pending = Pending{f, std::move(line)};
+    if (!sim.SurfaceOverlapped()) {
+      write(pending->frame, pending->line);
+      pending.reset();
     }
     char detail[160];
     std::snprintf(detail, sizeof(detail), "t=%.3f/%.3f s frame %ld/%ld %zu particles %.2f s wall",
                   st.sim_time, duration, f, frames, st.particles, wall);
     progress.Update(st.sim_time, detail);
+  }
+  if (pending) {
+    const auto t0 = std::chrono::steady_clock::now();
+    sim.FinishSurface();  // the last frame's: the user waits for it too
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    wall += waited;
+    pending->line["frame_wall_time"] = pending->line["frame_wall_time"].get<double>() + waited;
+    write(pending->frame, pending->line);
   }
   progress.Finish();
   std::cout << "wrote " << frames << " frames to " << o.out_dir << " (" << wall << " s)\n";

@@ -12,6 +12,7 @@ add_library(bleedsim_engine
   src/sim/integrate.cpp
   src/sim/simulation.cpp
   src/sim/simulation_state.cpp
+  src/sim/simulation_surface.cpp
   src/sim/stage_registry.cpp
   src/skin/skin_distance_openvdb.cpp
   src/skin/skin_mesh.cpp

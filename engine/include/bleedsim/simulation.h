@@ -24,6 +24,7 @@ struct FrameStats {
   double sim_time = 0.0;            ///< s
   double wall_time = 0.0;           ///< s spent stepping this frame
   double frame_wall_time = 0.0;     ///< s for the whole frame: stepping, the surface and these stats
+                                    ///< (overlapped: finishing the last frame's surface, starting its own)
   long steps = 0;                   ///< steps in this frame
   double dt_min = 0.0;              ///< s
   double dt_mean = 0.0;             ///< s
@@ -35,7 +36,7 @@ struct FrameStats {
   std::size_t inside_skin = 0;      ///< particles inside the skin (must be 0)
   double density_error_mean = 0.0;  ///< mean of max(ρ − ρ0, 0)/ρ0 over the moving particles (not scab)
   double density_error_max = 0.0;   ///< max of the same
-  std::size_t triangles = 0;        ///< blood-surface triangles (0 without a surface stage)
+  std::size_t triangles = 0;        ///< blood-surface triangles (0 without a surface stage, or overlapped)
   double kinetic_energy = 0.0;      ///< J
   double energy = 0.0;              ///< J, kinetic + gravitational (relative to the origin)
   double max_speed = 0.0;           ///< m/s
@@ -121,6 +122,23 @@ class Simulation {
   /// @brief Whether frames build the surface (when the scene has one); a server turns it off
   /// while no one watches. On by default.
   void SetSurfaceWanted(bool wanted);
+  /// @brief Builds each frame's surface while the next frame steps, on the same threads (they
+  /// take its work where the steps leave them waiting; about 15 % less wall time a frame in the
+  /// default scene on 2 threads). AdvanceFrame() then copies the frame's particles, starts its
+  /// surface and first finishes the last frame's: after it returns, Surface() is the surface of
+  /// the frame before (SurfaceFrame()), and the frame's own stats have no triangles and no
+  /// "surface" stage (SurfaceSeconds() has its build time once it is finished). FinishSurface()
+  /// finishes the last one. Off by default; on one thread it stays off.
+  void SetSurfaceOverlap(bool overlap);
+  bool SurfaceOverlapped() const;
+  /// @brief Waits for the frame's surface that is building (SetSurfaceOverlap) and makes it
+  /// Surface(); returns Surface() at once when none is.
+  /// @throw what building it threw.
+  const SurfaceMesh& FinishSurface();
+  /// @brief The frame whose surface Surface() is (0 before the first).
+  long SurfaceFrame() const;
+  /// @brief Wall time, s, that building Surface() took.
+  double SurfaceSeconds() const;
   /// @brief Every wound, in the order they were made.
   std::vector<WoundInfo> Wounds() const;
   /// @brief A function polled between stages; returning true cancels the step.
@@ -162,6 +180,8 @@ class Simulation {
 
  private:
   void AddWoundModel(const WoundParams& wound, int index);
+  /// @brief Copies the frame's particles and starts building their surface (SetSurfaceOverlap).
+  void StartSurface();
   /// @brief Creates the scene's stage pipeline anew, keeping the wounds stage (it holds the
   /// wound models), links the implicit solvers into the integration, and sets what steps take
   /// from the scene (the freeze threshold).

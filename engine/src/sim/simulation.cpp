@@ -222,6 +222,7 @@ void Simulation::AssembleStages() {
 }
 
 void Simulation::UpdateParams(const Scene& next) {
+  FinishSurface();  // the surface building now takes the scene's options and the cache
   const std::vector<std::string> fixed = NonLiveChanges(impl_->scene.resolved, next.resolved);
   if (!fixed.empty()) {
     std::string others;
@@ -271,40 +272,6 @@ WoundInfo Simulation::AddWound(const nlohmann::json& wound) {
   return impl_->wounds->Wounds().back()->Info();
 }
 
-const SurfaceMesh& Simulation::Surface() const { return impl_->surface; }
-
-const SurfaceMesh& Simulation::BuildSurface() {
-  const SimState& s = *state_;
-  const Scene& sc = impl_->scene;
-  if (!sc.surface.enabled) {
-    impl_->surface = SurfaceMesh{};
-    return impl_->surface;
-  }
-  std::vector<float> hardening;
-  if (sc.hardening.enabled) {
-    hardening.resize(s.ps.Size());
-    for (std::size_t i = 0; i < s.ps.Size(); ++i) {
-      hardening[i] = static_cast<float>(HardeningValue(s.ps.timer[i], sc.hardening));
-    }
-  }
-  // Scab stays put: the surface keeps its share of the field apart.
-  std::vector<std::uint8_t> still;
-  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
-    still.resize(s.ps.Size());
-    for (std::size_t i = 0; i < s.ps.Size(); ++i) still[i] = s.IsFrozen(i) ? 1 : 0;
-  }
-  const SurfaceOptions options{sc.surface.voxel, sc.surface.particle_radius, sc.surface.support,
-                               sc.surface.smoothing, sc.surface.skin_overlap};
-  impl_->surface_cache.Recycle(std::move(impl_->surface));
-  impl_->surface = impl_->arena.execute([&] {
-    return ExtractSurface(s.ps.x, hardening, options, s.skin.get(), &impl_->surface_cache,
-                          still.empty() ? nullptr : &still);
-  });
-  return impl_->surface;
-}
-
-void Simulation::SetSurfaceWanted(bool wanted) { impl_->surface_wanted = wanted; }
-
 std::vector<WoundInfo> Simulation::Wounds() const {
   std::vector<WoundInfo> out;
   if (!impl_->wounds) return out;
@@ -312,7 +279,13 @@ std::vector<WoundInfo> Simulation::Wounds() const {
   return out;
 }
 
-Simulation::~Simulation() = default;
+Simulation::~Simulation() {
+  try {
+    FinishSurface();  // a frame's surface still building reads the state's skin and cache
+  } catch (const std::exception&) {
+    // Its error was the frame's; the simulation goes now.
+  }
+}
 
 void Simulation::Step(double t_limit) {
   SimState& s = *state_;
@@ -378,10 +351,15 @@ FrameStats Simulation::AdvanceFrame() {
     st.stages.emplace_back(stages_[k]->Name(), impl_->stage_seconds[k]);
   }
   if (impl_->scene.surface.enabled && impl_->surface_wanted) {
-    // The surface is built once a frame, from the state at the frame time.
-    const auto s0 = std::chrono::steady_clock::now();
-    st.triangles = BuildSurface().triangles.size();
-    st.stages.emplace_back("surface", std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
+    // The surface is built once a frame, from the state at the frame time: now, or while the
+    // next frame steps (the last frame's is finished first).
+    if (impl_->surface_overlap) {
+      FinishSurface();
+      StartSurface();
+    } else {
+      st.triangles = BuildSurface().triangles.size();
+      st.stages.emplace_back("surface", impl_->surface_seconds);
+    }
   }
 
   // Error indicators and energies of the state at the frame time. The density error is the

@@ -60,6 +60,7 @@ void Simulation::SaveState(std::ostream& out) const {
 }
 
 void Simulation::RestoreState(std::istream& in) {
+  FinishSurface();  // a frame's surface still building reads the field cache
   SimState& s = *state_;
   detail::BinaryReader r(in);
   char magic[sizeof kStateMagic];
@@ -140,6 +141,8 @@ void Simulation::RestoreState(std::istream& in) {
   // Each step rebuilds the grid first; build it now too, for MeanNeighbors() and the stats.
   impl_->arena.execute([&] { s.grid.Build(s.ps.x); });
   impl_->surface = SurfaceMesh{};
+  impl_->surface_frame = impl_->frame;
+  impl_->surface_seconds = 0.0;
 }
 
 }  // namespace bleedsim

@@ -331,5 +331,54 @@ TEST(Surface, BuiltOnDemandWhileFramesBuildNone) {
   EXPECT_TRUE(bare.BuildSurface().triangles.empty());
 }
 
+TEST(Surface, OverlappedFramesEachGetTheirOwnSurface) {
+  // Blood bleeding onto a plane and clotting into scab, with each frame's surface built while
+  // the next frame steps: after a frame, the surface is the frame before's, the mesh its saved
+  // state builds at once, to the bit.
+  json doc = {
+      {"skin", {{"shape", "plane"}, {"size", {0.1, 0.1}}}},
+      {"adsorption", json::object()},
+      {"hardening", {{"t_start", 0.05}, {"t_congealed", 0.15}, {"rates", {{"interior", 1.0}}}}},
+      {"wounds", {{{"stroke", {{-0.01, 0.0, 0.0}, {0.01, 0.0, 0.0}}}}}},
+      {"surface", json::object()}};
+  Simulation sim(LoadScene(doc), SimulationOptions{2, nullptr});
+  sim.SetSurfaceOverlap(true);
+  ASSERT_TRUE(sim.SurfaceOverlapped());
+  std::string before;  // the state of the frame before
+  std::size_t congealed = 0, compared = 0;
+  while (sim.Time() < 0.45 - 1e-9) {
+    const FrameStats st = sim.AdvanceFrame();
+    EXPECT_EQ(st.triangles, 0u);
+    EXPECT_TRUE(std::none_of(st.stages.begin(), st.stages.end(), [](const auto& e) { return e.first == "surface"; }));
+    if (!before.empty()) {
+      ASSERT_EQ(sim.SurfaceFrame(), st.frame - 1);
+      Simulation twin(LoadScene(sim.GetScene().resolved), SimulationOptions{1, nullptr});
+      Restore(twin, before);
+      const SurfaceMesh& own = twin.BuildSurface();
+      EXPECT_EQ(sim.Surface().triangles, own.triangles) << st.frame;
+      EXPECT_EQ(sim.Surface().vertices, own.vertices) << st.frame;
+      EXPECT_EQ(sim.Surface().hardening, own.hardening) << st.frame;
+      EXPECT_GT(sim.SurfaceSeconds(), 0.0);
+      compared += own.triangles.empty() ? 0 : 1;
+    }
+    congealed = st.congealed;
+    before = Save(sim);
+  }
+  EXPECT_GT(congealed, 0u);  // the scab's still bricks were at work
+  EXPECT_GE(compared, 8u);
+  const long last = sim.Frame();
+  EXPECT_FALSE(sim.FinishSurface().triangles.empty());
+  EXPECT_EQ(sim.SurfaceFrame(), last);
+  // Built on demand, and after the overlap is off, at once.
+  EXPECT_EQ(sim.BuildSurface().triangles.size(), sim.Surface().triangles.size());
+  sim.SetSurfaceOverlap(false);
+  EXPECT_GT(sim.AdvanceFrame().triangles, 0u);
+  EXPECT_EQ(sim.SurfaceFrame(), sim.Frame());
+  // On one thread there is nothing to overlap.
+  Simulation one(LoadScene(doc), SimulationOptions{1, nullptr});
+  one.SetSurfaceOverlap(true);
+  EXPECT_FALSE(one.SurfaceOverlapped());
+}
+
 }  // namespace
 }  // namespace bleedsim
