@@ -220,9 +220,31 @@ void Integrate::Run(SimState& s) {
   }
 
   leaving_.assign(n, 0);
+  // Creeping blood (most of the film on the skin) moves under a hundredth of a spacing a step:
+  // its distance to the skin follows its move along the skin's normal, and the skin is asked
+  // again every kSkinRequery-th step, staggered by id (the same steps after a restore). The
+  // distance is 1-Lipschitz: between two asks it is off by at most twice the way crept,
+  // kSkinRequery/100 of a spacing, where the particle slides past a fold of the skin's mesh.
+  constexpr long kSkinRequery = 8;
+  const double creep = 0.01 * s.spacing;
+  const float band = s.skin ? static_cast<float>(s.skin->Band()) : 0.0f;
   ParallelFor("integrate_boundary", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    if (s.skin) UpdateSkinContact(s, i, true);
+    const Eigen::Vector3d step_move = dt * ps.v[i];
+    if (s.skin && ps.side[i] != 0 && ps.skin_d[i] < band && step_move.squaredNorm() < creep * creep &&
+        (s.step + ps.id[i]) % kSkinRequery != 0) {
+      const Eigen::Vector3d normal = ps.skin_n[i].cast<double>();
+      double d = double(ps.skin_d[i]) + normal.dot(step_move);
+      if (d < s.min_skin_distance) {
+        ps.x[i] += (s.min_skin_distance - d) * normal;
+        const double vn = ps.v[i].dot(normal);
+        if (vn < 0) ps.v[i] -= vn * normal;
+        d = s.min_skin_distance;
+      }
+      ps.skin_d[i] = static_cast<float>(d);
+    } else if (s.skin) {
+      UpdateSkinContact(s, i, true);
+    }
     for (int a = 0; a < 3; ++a) {
       double& x = ps.x[i][a];
       if (dom.boundary[a] == AxisBoundary::kWall) {
