@@ -7,7 +7,7 @@
 # docs/images/realtime.png.
 #   bench/realtime_report.sh [DURATION] [BLEEDSIM] [THREADS]
 # DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2. About 90 s
-# simulated take 8 minutes here.
+# simulated take about 2 minutes here.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 duration="${1:-90}"

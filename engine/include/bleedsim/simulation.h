@@ -123,8 +123,8 @@ class Simulation {
   /// while no one watches. On by default.
   void SetSurfaceWanted(bool wanted);
   /// @brief Builds each frame's surface while the next frame steps, on the same threads (they
-  /// take its work where the steps leave them waiting; about 15 % less wall time a frame in the
-  /// default scene on 2 threads). AdvanceFrame() then copies the frame's particles, starts its
+  /// take its work where the steps leave them waiting; 8–14 % less wall time a frame in the
+  /// default scene at 45 s on 2 threads). AdvanceFrame() then copies the frame's particles, starts its
   /// surface and first finishes the last frame's: after it returns, Surface() is the surface of
   /// the frame before (SurfaceFrame()), and the frame's own stats have no triangles and no
   /// "surface" stage (SurfaceSeconds() has its build time once it is finished). FinishSurface()
