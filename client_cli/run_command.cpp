@@ -71,7 +71,21 @@ int RunCommand(const RunOptions& o) {
     }
   };
   for (long f = 1; f <= frames; ++f) {
-    const FrameStats st = sim.AdvanceFrame();
+    FrameStats st;
+    try {
+      st = sim.AdvanceFrame();
+    } catch (...) {
+      // The frame before is whole: its line and mesh are written before the error goes out.
+      if (pending) {
+        try {
+          sim.FinishSurface();
+          write(pending->frame, pending->line);
+        } catch (const std::exception&) {
+          // Its surface failed too; the step's error is the one to report.
+        }
+      }
+      throw;
+    }
     wall += st.frame_wall_time;  // stepping, meshing and the figures: what the user waits for
     if (pending) write(pending->frame, pending->line);  // Surface() is now that frame's
     nlohmann::json line = st.ToJson();

@@ -1,5 +1,6 @@
 // The blood surface: marching cubes on an analytic sphere, particle blobs, the skin contact.
 #include "surface/marching_cubes.h"
+#include "surface/splat.h"
 
 #include <bleedsim/errors.h>
 #include <bleedsim/scene.h>
@@ -19,6 +20,8 @@
 #include <map>
 #include <memory>
 #include <numbers>
+#include <random>
+#include <vector>
 
 namespace bleedsim {
 namespace {
@@ -142,6 +145,46 @@ void ExpectSameMesh(const SurfaceMesh& a, const SurfaceMesh& b) {
     ASSERT_EQ(a.normals[i], b.normals[i]) << i;
     ASSERT_EQ(a.hardening[i], b.hardening[i]) << i;
   }
+}
+
+TEST(Surface, TheSplatsVectorLoopGivesThePortableLoopsSums) {
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  if (!detail::CpuHasAvx2()) GTEST_SKIP() << "this CPU has no AVX2";
+  // Runs of particles in and around a brick (some beyond its reach, some on its faces and
+  // corners), splatted onto sums already holding others': both loops add the same bits.
+  std::mt19937 rng(7);
+  const double voxel = 0.0005, support = 0.002;
+  std::uniform_real_distribution<float> u(-0.003f, 0.007f), hardness(0.0f, 1.0f);
+  detail::SplatGrid grid;
+  grid.r = static_cast<float>(support);
+  grid.inv_r2 = static_cast<float>(1.0 / (support * support));
+  grid.inv_voxel = static_cast<float>(1.0 / voxel);
+  for (int a = 0; a < 3; ++a) {
+    grid.lo[a] = 0.0f;
+    for (int i = 0; i < detail::kSide; ++i) grid.g[a][i] = static_cast<float>(i * voxel);
+  }
+  for (const std::uint32_t count : {1u, 7u, 8u, 9u, 64u, 300u}) {
+    std::vector<Eigen::Vector3f> x(count);
+    std::vector<float> h(count);
+    for (std::uint32_t p = 0; p < count; ++p) {
+      x[p] = Eigen::Vector3f(u(rng), u(rng), u(rng));
+      h[p] = hardness(rng);
+    }
+    x[0] = Eigen::Vector3f(0.0f, 0.004f, 0.002f);  // on two faces of the brick
+    std::vector<float> portable(5 * detail::kPoints), vector(5 * detail::kPoints);
+    for (std::size_t k = 0; k < portable.size(); ++k) portable[k] = vector[k] = 1e-3f * float(k % 17);
+    detail::SplatRunPortable(x.data(), h.data(), count, grid, portable.data());
+    detail::SplatRunAvx2(x.data(), h.data(), count, grid, vector.data());
+    std::size_t touched = 0;
+    for (std::size_t k = 0; k < portable.size(); ++k) {
+      ASSERT_EQ(portable[k], vector[k]) << count << " particles, sum " << k;
+      touched += portable[k] != 1e-3f * float(k % 17);
+    }
+    EXPECT_GT(touched, 0u) << count;  // the test splatted something
+  }
+#else
+  GTEST_SKIP() << "no AVX2 loops on this target";
+#endif
 }
 
 TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
