@@ -243,25 +243,30 @@ void WoundModel::Substep(double h, double t) {
   for (std::size_t i = 0; i < n; ++i) ++cell_start_[cell_of(x_[i]) + 1];
   for (int c = 0; c < ncells; ++c) cell_start_[c + 1] += cell_start_[c];
   cell_items_.resize(n);
-  {
-    std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
-    for (std::size_t i = 0; i < n; ++i) cell_items_[fill[cell_of(x_[i])]++] = static_cast<std::uint32_t>(i);
-  }
-  // Each pair within the support once (j > i), for both sums below.
+  cell_fill_.assign(cell_start_.begin(), cell_start_.end() - 1);
+  for (std::size_t i = 0; i < n; ++i) cell_items_[cell_fill_[cell_of(x_[i])]++] = static_cast<std::uint32_t>(i);
+  // Each pair within the support once, for both sums below: a cell's own pairs, and those with
+  // the four cells after it (along n, and the next column's three), none of them twice.
   const double support2 = support_ * support_;
   pairs_.clear();
-  for (std::size_t i = 0; i < n; ++i) {
-    const int cs = std::clamp(static_cast<int>(x_[i].x() / support_), 0, cells_s_ - 1);
-    const int cn = std::clamp(static_cast<int>(-x_[i].y() / support_), 0, cells_n_ - 1);
-    for (int a = std::max(0, cs - 1); a <= std::min(cells_s_ - 1, cs + 1); ++a) {
-      for (int b = std::max(0, cn - 1); b <= std::min(cells_n_ - 1, cn + 1); ++b) {
-        const int c = a * cells_n_ + b;
-        for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
-          const std::uint32_t j = cell_items_[k];
-          if (j <= i) continue;
-          const Vector2d d = x_[i] - x_[j];
-          const double r2 = d.squaredNorm();
-          if (r2 < support2) pairs_.push_back({static_cast<std::uint32_t>(i), j, d, std::sqrt(r2)});
+  auto pair_up = [&](std::uint32_t i, std::uint32_t j) {
+    const Vector2d d = x_[i] - x_[j];
+    const double r2 = d.squaredNorm();
+    if (r2 < support2) pairs_.push_back({i, j, d, std::sqrt(r2)});
+  };
+  for (int cs = 0; cs < cells_s_; ++cs) {
+    for (int cn = 0; cn < cells_n_; ++cn) {
+      const int c = cs * cells_n_ + cn;
+      const std::uint32_t b = cell_start_[c], e = cell_start_[c + 1];
+      if (b == e) continue;
+      const int after[4][2] = {{cs, cn + 1}, {cs + 1, cn - 1}, {cs + 1, cn}, {cs + 1, cn + 1}};
+      for (std::uint32_t k = b; k < e; ++k) {
+        const std::uint32_t i = cell_items_[k];
+        for (std::uint32_t q = k + 1; q < e; ++q) pair_up(i, cell_items_[q]);
+        for (const auto& [as, an] : after) {
+          if (as >= cells_s_ || an < 0 || an >= cells_n_) continue;
+          const int o = as * cells_n_ + an;
+          for (std::uint32_t q = cell_start_[o]; q < cell_start_[o + 1]; ++q) pair_up(i, cell_items_[q]);
         }
       }
     }

@@ -148,7 +148,7 @@ class WoundModel {
   std::vector<double> kernel_sum_;
   std::vector<float> pressure_;
   std::vector<Eigen::Vector2d> accel_;
-  std::vector<std::uint32_t> cell_start_, cell_items_;
+  std::vector<std::uint32_t> cell_start_, cell_items_, cell_fill_;
   std::vector<long> lowest_;  // per column, the lowest particle (−1: none)
   int cells_s_ = 0, cells_n_ = 0;
   double depth_max_ = 0.0;
