@@ -58,14 +58,14 @@ int RunCommand(const RunOptions& o) {
     nlohmann::json line;
   };
   std::optional<Pending> pending;
-  auto write = [&](long f, nlohmann::json& line) {
-    if (sim.SurfaceOverlapped()) {
+  auto write = [&](long f, nlohmann::json& line, bool with_surface = true) {
+    if (with_surface && sim.SurfaceOverlapped()) {
       line["triangles"] = sim.Surface().triangles.size();
       line["stages"]["surface"] = sim.SurfaceSeconds();
     }
     stats << line.dump() << "\n";
     stats.flush();
-    if (format) {
+    if (format && with_surface) {
       WriteSurface(FrameName(o.out_dir, "frame", f, MeshFormatExtension(*format)), *format, sim.Surface(),
                    sim.SkinField() ? &sim.SkinField()->Mesh() : nullptr, focus);
     }
@@ -75,14 +75,15 @@ int RunCommand(const RunOptions& o) {
     try {
       st = sim.AdvanceFrame();
     } catch (...) {
-      // The frame before is whole: its line and mesh are written before the error goes out.
+      // The frame before is whole: its line is written before the error goes out, with its mesh
+      // where its surface was built (the frame may have finished it before the error came).
       if (pending) {
         try {
-          sim.FinishSurface();
-          write(pending->frame, pending->line);
+          if (sim.SurfaceFrame() != pending->frame) sim.FinishSurface();
         } catch (const std::exception&) {
           // Its surface failed too; the step's error is the one to report.
         }
+        write(pending->frame, pending->line, sim.SurfaceFrame() == pending->frame);
       }
       throw;
     }

@@ -128,7 +128,8 @@ class Simulation {
   /// surface and first finishes the last frame's: after it returns, Surface() is the surface of
   /// the frame before (SurfaceFrame()), and the frame's own stats have no triangles and no
   /// "surface" stage (SurfaceSeconds() has its build time once it is finished). FinishSurface()
-  /// finishes the last one. Off by default; on one thread it stays off.
+  /// finishes the last one. The stages' seconds then include the surface work their threads
+  /// took while waiting. Off by default; on one thread it stays off.
   void SetSurfaceOverlap(bool overlap);
   bool SurfaceOverlapped() const;
   /// @brief Waits for the frame's surface that is building (SetSurfaceOverlap) and makes it

@@ -224,7 +224,7 @@ void Integrate::Run(SimState& s) {
   // its distance to the skin follows its move along the skin's normal, and the skin is asked
   // again every kSkinRequery-th step, staggered by id (the same steps after a restore). The
   // distance is 1-Lipschitz: between two asks it is off by at most twice the way crept,
-  // kSkinRequery/100 of a spacing, where the particle slides past a fold of the skin's mesh.
+  // 2·kSkinRequery/100 of a spacing, where the particle slides past a fold of the skin's mesh.
   constexpr long kSkinRequery = 8;
   const double creep = 0.01 * s.spacing;
   const float band = s.skin ? static_cast<float>(s.skin->Band()) : 0.0f;
@@ -245,6 +245,7 @@ void Integrate::Run(SimState& s) {
     } else if (s.skin) {
       UpdateSkinContact(s, i, true);
     }
+    bool wrapped = false;
     for (int a = 0; a < 3; ++a) {
       double& x = ps.x[i][a];
       if (dom.boundary[a] == AxisBoundary::kWall) {
@@ -267,10 +268,14 @@ void Integrate::Run(SimState& s) {
         case AxisBoundary::kPeriodic: {
           const double len = dom.max[a] - dom.min[a];
           x = dom.min[a] + std::fmod(std::fmod(x - dom.min[a], len) + len, len);
+          wrapped = true;
           break;
         }
       }
     }
+    // Across the period the skin's distance is asked again: what creeping blood carries over
+    // belongs to the other end of the domain.
+    if (wrapped && s.skin) UpdateSkinContact(s, i, true);
   });
 }
 

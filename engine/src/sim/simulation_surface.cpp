@@ -78,7 +78,6 @@ void Simulation::StartSurface() {
   Impl& impl = *impl_;
   GatherSurfaceInput(*state_, impl.scene, impl.surface_input);
   impl.surface_input.frame = impl.frame;
-  impl.surface_building = true;
   // The steps' threads take its work where they would wait; it touches the copy, the skin (read
   // only) and the field cache, which nothing else does until FinishSurface().
   impl.arena.execute([&impl] {
@@ -86,6 +85,7 @@ void Simulation::StartSurface() {
       impl.surface_built = Extract(impl.surface_input, impl.surface_cache, impl.surface_built_seconds);
     });
   });
+  impl.surface_building = true;  // only once it runs: a failed start leaves nothing to finish
 }
 
 const SurfaceMesh& Simulation::FinishSurface() {
