@@ -32,12 +32,12 @@ void GatherSurfaceInput(const detail::SimState& s, const Scene& sc, detail::Surf
   in.skin = s.skin.get();
 }
 
-SurfaceMesh Extract(const detail::SurfaceInput& in, SurfaceFieldCache& cache, double& seconds) {
-  const auto t0 = std::chrono::steady_clock::now();
-  SurfaceMesh mesh = ExtractSurface(in.x, in.hardening, in.options, in.skin, &cache,
-                                    in.still.empty() ? nullptr : &in.still);
-  seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return mesh;
+SurfaceMesh Extract(const detail::SurfaceInput& in, SurfaceFieldCache& cache) {
+  return ExtractSurface(in.x, in.hardening, in.options, in.skin, &cache, in.still.empty() ? nullptr : &in.still);
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 }  // namespace
@@ -58,9 +58,8 @@ const SurfaceMesh& Simulation::BuildSurface() {
   detail::SurfaceInput& in = impl_->surface_input;
   GatherSurfaceInput(*state_, impl_->scene, in);
   impl_->surface_cache.Recycle(std::move(impl_->surface));
-  double extract = 0.0;
-  impl_->surface = impl_->arena.execute([&] { return Extract(in, impl_->surface_cache, extract); });
-  impl_->surface_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  impl_->surface = impl_->arena.execute([&] { return Extract(in, impl_->surface_cache); });
+  impl_->surface_seconds = SecondsSince(t0);
   return impl_->surface;
 }
 
@@ -82,7 +81,9 @@ void Simulation::StartSurface() {
   // only) and the field cache, which nothing else does until FinishSurface().
   impl.arena.execute([&impl] {
     impl.surface_task.run([&impl] {
-      impl.surface_built = Extract(impl.surface_input, impl.surface_cache, impl.surface_built_seconds);
+      const auto t0 = std::chrono::steady_clock::now();
+      impl.surface_built = Extract(impl.surface_input, impl.surface_cache);
+      impl.surface_built_seconds = SecondsSince(t0);
     });
   });
   impl.surface_building = true;  // only once it runs: a failed start leaves nothing to finish

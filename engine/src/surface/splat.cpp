@@ -13,18 +13,33 @@
 namespace bleedsim::detail {
 namespace {
 
-// The rows (j0 … j1 along y, k0 … k1 along z) of a brick's points within R of a particle at
-// height py, pz.
-struct Rows {
-  int j0, j1, k0, k1;
+// A row of a brick's points along x: its first point's index and its squared distance dy² + dz²
+// from a particle.
+struct Row {
+  int first;
+  float dyz;
 };
-inline Rows RowsInReach(const SplatGrid& grid, float py, float pz) {
+using Rows = std::array<Row, kSide * kSide>;
+
+// The rows of a brick's points that pass within R of a particle at height py, pz; their count.
+inline int RowsInReach(const SplatGrid& grid, float py, float pz, Rows& rows) {
   const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
   const float reach = grid.r * grid.inv_voxel;
-  return {std::max(0, static_cast<int>(std::ceil(ry - reach))),
-          std::min(kBrick, static_cast<int>(std::floor(ry + reach))),
-          std::max(0, static_cast<int>(std::ceil(rz - reach))),
-          std::min(kBrick, static_cast<int>(std::floor(rz + reach)))};
+  const int j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
+  const int j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
+  const int k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
+  const int k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
+  const float r2 = grid.r * grid.r;
+  int n = 0;
+  for (int k = k0; k <= k1; ++k) {
+    const float dz = grid.g[2][k] - pz;
+    for (int j = j0; j <= j1; ++j) {
+      const float dy = grid.g[1][j] - py;
+      const float dyz = dy * dy + dz * dz;
+      if (dyz < r2) rows[n++] = {(k * kSide + j) * kSide, dyz};
+    }
+  }
+  return n;
 }
 
 }  // namespace
@@ -39,27 +54,21 @@ void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t co
   float* __restrict wy = wx + kPoints;
   float* __restrict wz = wy + kPoints;
   float* __restrict wh = wz + kPoints;
-  const float r2 = grid.r * grid.r;
+  Rows rows;
   for (std::uint32_t p = 0; p < count; ++p) {
     const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
-    const auto [j0, j1, k0, k1] = RowsInReach(grid, py, pz);
-    for (int k = k0; k <= k1; ++k) {
-      const float dz = grid.g[2][k] - pz;
-      for (int j = j0; j <= j1; ++j) {
-        const float dy = grid.g[1][j] - py;
-        const float dyz = dy * dy + dz * dz;
-        if (dyz >= r2) continue;
-        const int row = (k * kSide + j) * kSide;
-        for (int i = 0; i < kSide; ++i) {
-          const float dx = grid.g[0][i] - px;
-          const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * grid.inv_r2);
-          const float kw = q * q * q;
-          w[row + i] += kw;
-          wx[row + i] += kw * px;
-          wy[row + i] += kw * py;
-          wz[row + i] += kw * pz;
-          wh[row + i] += kw * hp;
-        }
+    const int nrows = RowsInReach(grid, py, pz, rows);
+    for (int r = 0; r < nrows; ++r) {
+      const auto [row, dyz] = rows[r];
+      for (int i = 0; i < kSide; ++i) {
+        const float dx = grid.g[0][i] - px;
+        const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * grid.inv_r2);
+        const float kw = q * q * q;
+        w[row + i] += kw;
+        wx[row + i] += kw * px;
+        wy[row + i] += kw * py;
+        wz[row + i] += kw * pz;
+        wh[row + i] += kw * hp;
       }
     }
   }
@@ -76,41 +85,35 @@ __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, cons
   float* wy = wx + kPoints;
   float* wz = wy + kPoints;
   float* wh = wz + kPoints;
-  const float r2 = grid.r * grid.r;
+  Rows rows;
   const __m256 gx = _mm256_loadu_ps(grid.g[0].data());
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), inv_r2 = _mm256_set1_ps(grid.inv_r2);
   for (std::uint32_t p = 0; p < count; ++p) {
     const float px = x[p].x(), py = x[p].y(), pz = x[p].z(), hp = h[p];
-    const auto [j0, j1, k0, k1] = RowsInReach(grid, py, pz);
+    const int nrows = RowsInReach(grid, py, pz, rows);
     const __m256 dx = _mm256_sub_ps(gx, _mm256_set1_ps(px));
     const __m256 dx2 = _mm256_mul_ps(dx, dx);
     const float dx_last = grid.g[0][kBrick] - px;
     const float dx2_last = dx_last * dx_last;
     const __m256 vx = _mm256_set1_ps(px), vy = _mm256_set1_ps(py), vz = _mm256_set1_ps(pz), vh = _mm256_set1_ps(hp);
-    for (int k = k0; k <= k1; ++k) {
-      const float dz = grid.g[2][k] - pz;
-      for (int j = j0; j <= j1; ++j) {
-        const float dy = grid.g[1][j] - py;
-        const float dyz = dy * dy + dz * dz;
-        if (dyz >= r2) continue;
-        const int row = (k * kSide + j) * kSide;
-        const __m256 q = _mm256_max_ps(
-            zero, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_add_ps(dx2, _mm256_set1_ps(dyz)), inv_r2)));
-        const __m256 kw = _mm256_mul_ps(_mm256_mul_ps(q, q), q);
-        _mm256_storeu_ps(w + row, _mm256_add_ps(_mm256_loadu_ps(w + row), kw));
-        _mm256_storeu_ps(wx + row, _mm256_add_ps(_mm256_loadu_ps(wx + row), _mm256_mul_ps(kw, vx)));
-        _mm256_storeu_ps(wy + row, _mm256_add_ps(_mm256_loadu_ps(wy + row), _mm256_mul_ps(kw, vy)));
-        _mm256_storeu_ps(wz + row, _mm256_add_ps(_mm256_loadu_ps(wz + row), _mm256_mul_ps(kw, vz)));
-        _mm256_storeu_ps(wh + row, _mm256_add_ps(_mm256_loadu_ps(wh + row), _mm256_mul_ps(kw, vh)));
-        const float ql = std::max(0.0f, 1.0f - (dx2_last + dyz) * grid.inv_r2);
-        const float kl = ql * ql * ql;
-        const int last = row + kBrick;
-        w[last] += kl;
-        wx[last] += kl * px;
-        wy[last] += kl * py;
-        wz[last] += kl * pz;
-        wh[last] += kl * hp;
-      }
+    for (int r = 0; r < nrows; ++r) {
+      const auto [row, dyz] = rows[r];
+      const __m256 q = _mm256_max_ps(
+          zero, _mm256_sub_ps(one, _mm256_mul_ps(_mm256_add_ps(dx2, _mm256_set1_ps(dyz)), inv_r2)));
+      const __m256 kw = _mm256_mul_ps(_mm256_mul_ps(q, q), q);
+      _mm256_storeu_ps(w + row, _mm256_add_ps(_mm256_loadu_ps(w + row), kw));
+      _mm256_storeu_ps(wx + row, _mm256_add_ps(_mm256_loadu_ps(wx + row), _mm256_mul_ps(kw, vx)));
+      _mm256_storeu_ps(wy + row, _mm256_add_ps(_mm256_loadu_ps(wy + row), _mm256_mul_ps(kw, vy)));
+      _mm256_storeu_ps(wz + row, _mm256_add_ps(_mm256_loadu_ps(wz + row), _mm256_mul_ps(kw, vz)));
+      _mm256_storeu_ps(wh + row, _mm256_add_ps(_mm256_loadu_ps(wh + row), _mm256_mul_ps(kw, vh)));
+      const float ql = std::max(0.0f, 1.0f - (dx2_last + dyz) * grid.inv_r2);
+      const float kl = ql * ql * ql;
+      const int last = row + kBrick;
+      w[last] += kl;
+      wx[last] += kl * px;
+      wy[last] += kl * py;
+      wz[last] += kl * pz;
+      wh[last] += kl * hp;
     }
   }
 }
