@@ -63,6 +63,8 @@ struct SimState {
   long pair_length_step = -1;
   bool want_pair_length = false;
 
+  /// @brief Whether pair_length holds this step's lengths, in the order of its lists.
+  bool PairLengthsCurrent() const { return pair_length_step == step && pair_offset.size() == ps.Size() + 1; }
   /// @brief Sizes pair_offset (and pair_length) for this step's lists and marks them current.
   void PreparePairLengths() {
     const std::size_t n = ps.Size();

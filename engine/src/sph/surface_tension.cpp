@@ -46,7 +46,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   s.color_normals_step = s.step;
 
   // The pairs' lengths from the pressure stage where it made them this step (DFSPH always).
-  const bool lengths = s.pair_length_step == s.step && s.pair_offset.size() == n + 1;
+  const bool lengths = s.PairLengthsCurrent();
   ParallelFor("surface_tension_force", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();

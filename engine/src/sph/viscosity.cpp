@@ -23,7 +23,7 @@ void ViscosityUeda::Run(SimState& s) {
     // Explicit viscous limit, dt ≤ 0.125 Δx² ρ0 / μ.
     s.stage_dt_limit = std::min(s.stage_dt_limit, 0.125 * s.spacing * s.spacing * s.rho0 / mu_max);
   }
-  const bool lengths = s.pair_length_step == s.step;
+  const bool lengths = s.PairLengthsCurrent();
   const double lap_scale = s.kernels.ViscLaplacian(0.0) / s.h;  // 45/(πh⁶)
   ParallelFor("viscosity", n, [&](std::size_t i) {
     if (s.IsFrozen(i)) return;

@@ -132,7 +132,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   diagonal_.resize(m);
   end_.resize(m);
   // The pairs' lengths are the pressure stage's of this step, where it left them.
-  const bool lengths = s.pair_length_step == s.step && s.pair_offset.size() == n + 1;
+  const bool lengths = s.PairLengthsCurrent();
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
