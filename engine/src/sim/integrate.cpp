@@ -305,8 +305,10 @@ void NeighborSearch::Run(SimState& s) {
   // (Everything frozen is an empty list too, with nothing moving.)
   s.all_moving = frozen_.empty();
   s.moving = s.MovingCount();
-  // Surface tension's colour normals are this step's only once it has run in it.
+  // Surface tension's colour normals and the pressure stage's pair lengths are this step's only
+  // once they have run on these lists (a restored state's step number is no proof).
   s.color_normals_step = -1;
+  s.pair_length_step = -1;
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();
