@@ -104,8 +104,6 @@ class ViscosityWeiler2018 final : public Stage {
 
  private:
   double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, const Eigen::Vector3d& r) const;
-  /// @brief The same from the pair's |x_ij|² and its length as the pressure stage found it.
-  double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, double r2, float length) const;
   /// @brief The skin's and walls' no-slip friction on particle i, 1/s (the explicit solver's).
   /// @brief The no-slip walls' friction on particle i, per unit velocity (1/s), and into `pull`
   /// the same weighted by the walls' own velocities (m/s²).

@@ -61,17 +61,6 @@ double ViscosityWeiler2018::PairCoefficient(const SimState& s, std::size_t i, st
          s.kernels.SpikyGradScalar(r2) / (r2 + 0.01 * s.h * s.h);
 }
 
-double ViscosityWeiler2018::PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, double r2,
-                                            float length) const {
-  const double h = s.h;
-  if (double(length) >= h || r2 <= 0.0) return 0.0;
-  const double mu_i = s.ps.mu[i];
-  const double mu_ij = s.IsFrozen(j) ? mu_i : 0.5 * (mu_i + s.ps.mu[j]);
-  const double q = h - double(length);
-  return -10.0 * correction_ * mu_ij * s.mass / (double(s.ps.rho[i]) * s.ps.rho[j]) *
-         (s.kernels.SpikyGradConstant() * q * q / double(length)) / (r2 + 0.01 * h * h);
-}
-
 double ViscosityWeiler2018::WallFriction(const SimState& s, std::size_t i, Vector3d& pull) {
   double wall = 0.0;
   pull.setZero();
@@ -133,6 +122,10 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   end_.resize(m);
   // The pairs' lengths are the pressure stage's of this step, where it left them.
   const bool lengths = s.PairLengthsCurrent();
+  // dt·c_ij = base_i · μ_ij (h − |r|)² / (ρ_j |r| (|r|² + 0.01h²)): PairCoefficient's terms with
+  // those of particle i taken out of the pair loop, one division a pair.
+  const double h = s.h, eps = 0.01 * s.h * s.h;
+  const double coefficient = -10.0 * correction_ * s.mass * s.kernels.SpikyGradConstant() * dt;
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
@@ -141,10 +134,17 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     std::size_t k = offset_[a];
     const auto nb = s.grid.Neighbors(i);
     const float* len = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
+    const double mu_i = ps.mu[i], base = coefficient / double(ps.rho[i]);
     for (const std::uint32_t j : nb) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
-      const double c = dt * (len ? PairCoefficient(s, i, j, r.squaredNorm(), *len++) : PairCoefficient(s, i, j, r));
-      if (s.IsFrozen(j)) {
+      const double r2 = r.squaredNorm();
+      const double length = len ? double(*len++) : std::sqrt(r2);
+      if (length >= h || r2 <= 0.0) continue;
+      const bool frozen = s.IsFrozen(j);
+      const double mu_ij = frozen ? mu_i : 0.5 * (mu_i + ps.mu[j]);
+      const double q = h - length;
+      const double c = base * mu_ij * q * q / (double(ps.rho[j]) * length * (r2 + eps));
+      if (frozen) {
         diagonal += c * (r * r.transpose());
         continue;
       }
