@@ -13,6 +13,7 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 
@@ -129,8 +130,19 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
-    Matrix3d diagonal = Matrix3d::Identity() * (1.0 + dt * wall);  // with the frozen pairs
-    Matrix3d block = Matrix3d::Zero();
+    // The blocks c·x_ij·x_ijᵀ are symmetric: their sums are kept as six scalars each, the frozen
+    // pairs' and the moving ones', which stay in registers (as 3×3 matrices they went to memory,
+    // each pair's sum waiting on the last's).
+    std::array<double, 6> frozen_sum{}, moving_sum{};
+    auto add = [](std::array<double, 6>& sum, double c, const Vector3d& r) {
+      const Vector3d cr = c * r;
+      sum[0] += cr.x() * r.x();
+      sum[1] += cr.x() * r.y();
+      sum[2] += cr.x() * r.z();
+      sum[3] += cr.y() * r.y();
+      sum[4] += cr.y() * r.z();
+      sum[5] += cr.z() * r.z();
+    };
     std::size_t k = offset_[a];
     const auto nb = s.grid.Neighbors(i);
     const float* len = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
@@ -145,17 +157,22 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
       const double q = h - length;
       const double c = base * mu_ij * q * q / (double(ps.rho[j]) * length * (r2 + eps));
       if (frozen) {
-        diagonal += c * (r * r.transpose());
+        add(frozen_sum, c, r);
         continue;
       }
-      const Vector3d e = std::sqrt(c) * r;
-      pair_[k] = e.cast<float>();
+      pair_[k] = (std::sqrt(c) * r).cast<float>();
       pair_j_[k++] = slot_[j];
-      block += e * e.transpose();
+      add(moving_sum, c, r);
     }
     end_[a] = k;
+    auto matrix = [](const std::array<double, 6>& sum) {
+      Matrix3d out;
+      out << sum[0], sum[1], sum[2], sum[1], sum[3], sum[4], sum[2], sum[4], sum[5];
+      return out;
+    };
+    const Matrix3d diagonal = Matrix3d::Identity() * (1.0 + dt * wall) + matrix(frozen_sum);
     diagonal_[a] = diagonal;
-    precond_[a] = (block + diagonal).inverse().cast<float>();
+    precond_[a] = (matrix(moving_sum) + diagonal).inverse().cast<float>();
   });
   // y = (I + dt·L) x on the unknowns, and x·y with it.
   auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
