@@ -79,6 +79,8 @@ class HashGrid {
   /// @brief Particle indices in Morton order of their cells, valid after Sort() (after Build() it
   /// is the lists' own cell order, Morton or, on the dense path, row-major).
   const std::vector<std::uint32_t>& MortonOrder() const { return order_; }
+  /// @brief Particles the last Build() listed (Neighbors(i) is valid for i below it).
+  std::size_t Listed() const { return count_.size(); }
   /// @brief Neighbours of particle i within h, excluding i itself.
   NeighborSpan Neighbors(std::size_t i) const {
     const std::size_t b = i >> kBlockShift;

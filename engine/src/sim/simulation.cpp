@@ -447,7 +447,9 @@ std::size_t Simulation::MemoryBytes() const { return state_->ps.Bytes() + state_
 double Simulation::MeanNeighbors() const {
   const auto& s = *state_;
   std::size_t pairs = 0, moving = 0;
-  for (std::size_t i = 0; i < s.ps.Size(); ++i) {
+  // Particles a wound emitted after the build have no list yet.
+  const std::size_t listed = std::min(s.ps.Size(), s.grid.Listed());
+  for (std::size_t i = 0; i < listed; ++i) {
     if (s.IsFrozen(i)) continue;
     pairs += s.grid.Neighbors(i).size();
     ++moving;
