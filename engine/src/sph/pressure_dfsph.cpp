@@ -269,7 +269,7 @@ void PressureDfsph::Run(SimState& s) {
         const double kernel_sum = w0 + poly6 * acc.kernel;
         ps.rho[i] = static_cast<float>(s.mass * kernel_sum + rho);
         denominator_[i] = std::max(double(sum.squaredNorm()) + squares, 1e-6 * s.rho0 * s.rho0 / (s.h * s.h));
-        ps.p[i] = 0.0f;
+        // ps.p keeps the last step's pressure: the constant-density solver starts from it.
         if (dt <= 0) return 0.0;
         const double positive = std::max(0.0f, rate);
         k_[i] = static_cast<float>(positive / (dt * denominator_[i]));
@@ -306,6 +306,18 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
   auto& ps = s.ps;
   const auto t0 = std::chrono::steady_clock::now();
   CopyVelocities(s);  // integration and viscosity changed them
+  // Warm start, as SPlisHSPlasH's DFSPH does it: half the last step's pressure, K_i = p_i/ρ_i²,
+  // is applied first where the particle is predicted compressed (only there: nothing pulls, and a
+  // pressure applied where none is needed would never be taken back), and the iterations add to
+  // it; each particle's p is the sum of what this step applied (each iteration adds the K that
+  // the one before applied). Halved, a pressure no longer needed dies out within a few steps.
+  ParallelFor("dfsph_warm_start", s.MovingCount(), [&](std::size_t a) {
+    const std::size_t i = s.MovingAt(a);
+    const bool compressed = ps.rho[i] + dt * DensityRate(s, i) > s.rho0;
+    k_[i] = compressed ? 0.5f * ps.p[i] / (ps.rho[i] * ps.rho[i]) : 0.0f;
+    ps.p[i] = 0.0f;
+  });
+  Correct(s, dt);
   int iterations = 0;
   double error = 0.0;
   for (; iterations < max_iterations_; ++iterations) {
@@ -313,15 +325,21 @@ void PressureDfsph::SolveDensity(SimState& s, double dt) {
         "dfsph_density", s.MovingCount(), 0.0,
         [&](std::size_t a) {
           const std::size_t i = s.MovingAt(a);
+          ps.p[i] += k_[i] * ps.rho[i] * ps.rho[i];  // p = κρ, κ = K·ρ
           const double excess = std::max(0.0, ps.rho[i] + dt * DensityRate(s, i) - s.rho0);
           const double k = excess / (dt * dt * denominator_[i]);
           k_[i] = static_cast<float>(k);
-          ps.p[i] = static_cast<float>(k * ps.rho[i] * ps.rho[i]);  // p = κρ, κ = K·ρ
           return excess;
         },
         [](double a, double b) { return a + b; }) / std::max<double>(1.0, static_cast<double>(s.moving)) / s.rho0;
     if (error < target_ && iterations > 0) break;
     Correct(s, dt);
+  }
+  if (iterations == max_iterations_) {  // the last correction is not yet in p
+    ParallelFor("dfsph_pressure", s.MovingCount(), [&](std::size_t a) {
+      const std::size_t i = s.MovingAt(a);
+      ps.p[i] += k_[i] * ps.rho[i] * ps.rho[i];
+    });
   }
   s.pressure_iterations = std::max(s.pressure_iterations, iterations);
   s.pressure_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
