@@ -1,6 +1,7 @@
 // The viewer in real Chromium (Debian's, through playwright-core) against the real server: it
 // opens without page errors, draws the skin, cuts a wound by dragging, shows blood, switches the
-// palette, PATCHes from a slider and shows server errors in its banner.
+// palette, PATCHes from a slider, shows server errors in its banner, and stops reconnecting to a
+// session that is gone.
 //   BLEEDSIM_SERVER=... [BLEEDSIM_SCREENSHOTS=docs/screenshots] node --test tests/browser/viewer_test.mjs
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -16,6 +17,7 @@ mkdirSync(shots, { recursive: true });
 
 let server, browser;
 const pageErrors = [];
+const socketLog = [];  // the viewer's streams, for a failure's message
 
 before(async () => {
   server = await startServer([]);
@@ -34,6 +36,12 @@ async function open(url) {
   const page = await browser.newPage({ viewport: { width: 1100, height: 720 } });
   page.on('pageerror', (e) => pageErrors.push(e.message));
   page.on('console', (m) => { if (m.type() === 'error') pageErrors.push(m.text()); });
+  page.on('websocket', (ws) => {
+    const t0 = Date.now();
+    socketLog.push(`open ${ws.url().replace(/\?.*/, '')}`);
+    ws.on('close', () => socketLog.push(`close after ${Date.now() - t0} ms`));
+    ws.on('socketerror', (e) => socketLog.push(`error ${e}`));
+  });
   await page.goto(new URL(url, server.url).toString());
   return page;
 }
@@ -123,11 +131,45 @@ test('a drag in cut mode makes a wound on the server, and blood appears', async 
   await waitFor(async () => (await api(server, 'GET', `/api/v1/sessions/${id}`)).body.scene.fluid.viscosity > 0.01, 10000,
     'the patched viscosity');
 
-  // A server error reaches the banner in words: the session is deleted under the page.
+  // A server error reaches the banner in words: the session is deleted under the page. The
+  // stream's 410 says it; a page whose stream had dropped learns it when it tries to reconnect.
   await api(server, 'DELETE', `/api/v1/sessions/${id}`);
-  await page.waitForFunction(() => !document.querySelector('#banner').hidden &&
-    /deleted/.test(document.querySelector('#banner').textContent), null, { timeout: 10000 });
+  const bannerText = () => page.$eval('#banner', (b) => (b.hidden ? '(hidden) ' : '') + b.textContent);
+  await waitFor(async () => /^[^(].*(deleted|no longer on the server)/.test(await bannerText()), 30000, 'the deletion in the banner')
+    .catch(async (e) => {
+      throw new Error(`${e.message}: the banner reads "${await bannerText()}"; streams: ${socketLog.join(', ')}`);
+    });
   await page.screenshot({ path: path.join(shots, 'banner.png') });
   assert.deepEqual(pageErrors, []);
   await page.close();
+});
+
+test('a viewer whose server comes back without its session says so and stops reconnecting', async () => {
+  // A server of its own, restarted on the same port with none of its sessions (no --data-dir).
+  const first = await startServer([]);
+  const port = new URL(first.url).port;
+  const id = (await api(first, 'POST', '/api/v1/sessions', { skin: { shape: 'plane', size: [0.05, 0.05] } })).body.id;
+  const page = await browser.newPage({ viewport: { width: 800, height: 500 } });
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  await page.goto(new URL(`/?session=${id}`, first.url).toString());
+  await page.waitForFunction(() => document.querySelector('#session-label').textContent.includes('session'));
+  await stopServer(first);
+  const second = await startServer(['--port', port]);
+  try {
+    const text = await waitFor(async () => {
+      const t = await page.$eval('#banner', (b) => (b.hidden ? '' : b.textContent));
+      return /no longer on the server/.test(t) && t;
+    }, 30000, 'the banner about the lost session');
+    assert.match(text, new RegExp(`no session '${id}'`));
+    // It no longer tries: no stream opens to the new server.
+    const opened = [];
+    page.on('websocket', (ws) => opened.push(ws.url()));
+    await page.waitForTimeout(3000);
+    assert.deepEqual(opened, []);
+    assert.deepEqual(errors, []);
+  } finally {
+    await page.close();
+    await stopServer(second);
+  }
 });

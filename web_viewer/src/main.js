@@ -40,6 +40,7 @@ async function request(method, path, body) {
   if (!res.ok) {
     const err = new Error(json ? problemText(json) : `${res.status}`);
     err.problem = json;
+    err.status = res.status;
     throw err;
   }
   return json;
@@ -212,8 +213,19 @@ function connect() {
       if (m.status === 410) retry = -1;  // the session is gone: no reconnect
     }
   };
-  socket.onclose = (ev) => {
+  socket.onclose = async (ev) => {
     if (retry < 0) return;
+    // A stream can end because its session is gone (deleted while this page was not connected):
+    // then say so and stop, rather than reconnect for ever.
+    try {
+      await request('GET', `/api/v1/sessions/${sessionId}`);
+    } catch (e) {
+      if (e.status === 404 || e.status === 410) {
+        retry = -1;
+        banner(`The session is no longer on the server: ${e.message}`, true);
+        return;
+      }
+    }
     const wait = Math.min(8000, 500 * 2 ** retry++);
     banner(`The connection to the server was lost (${ev.code}); reconnecting in ${(wait / 1000).toFixed(1)} s`, true);
     setTimeout(connect, wait);
