@@ -115,20 +115,24 @@ test('a drag in cut mode makes a wound on the server, and blood appears', async 
 
   // The hardening map: as the blood congeals it turns from red to blue.
   await waitFor(async () => (await api(server, 'GET', `/api/v1/sessions/${id}`)).body.sim_time > 1.6, 120000, 'hardening');
+  // (Polled: on a loaded machine SwiftShader may take a while to draw the next frame.)
   const blueRealistic = await countPixels(page, scabBlue);
   await page.click('#palette');
-  await page.waitForTimeout(500);
-  const blue = await countPixels(page, scabBlue);
+  let blue = 0;
+  await waitFor(async () => {
+    blue = await countPixels(page, scabBlue);
+    return blue > 200 && blue > 10 * (blueRealistic + 1);
+  }, 15000, 'the hardening map').catch((e) => {
+    throw new Error(`${e.message}: scab-blue pixels: ${blue} in the map, ${blueRealistic} before`);
+  });
   await page.screenshot({ path: path.join(shots, 'cut_hardening_map.png') });
-  assert.ok(blue > 200 && blue > 10 * (blueRealistic + 1), `scab-blue pixels: ${blue} in the map, ${blueRealistic} before`);
   await page.click('#palette');
-  await page.waitForTimeout(500);
-  assert.ok(await countPixels(page, scabBlue) < blue / 4, 'back to the realistic palette');
+  await waitFor(async () => (await countPixels(page, scabBlue)) < blue / 4, 15000, 'the realistic palette again');
 
   // A slider PATCHes the session.
   const slider = page.locator('input[data-pointer="/fluid/viscosity"]');
   await slider.evaluate((el) => { el.value = '0.8'; el.dispatchEvent(new Event('input')); });
-  await waitFor(async () => (await api(server, 'GET', `/api/v1/sessions/${id}`)).body.scene.fluid.viscosity > 0.01, 10000,
+  await waitFor(async () => (await api(server, 'GET', `/api/v1/sessions/${id}`)).body.scene.fluid.viscosity > 0.01, 30000,
     'the patched viscosity');
 
   // A server error reaches the banner in words: the session is deleted under the page. The
