@@ -1,11 +1,12 @@
-// DFSPH's factor pass: the AVX2 pair loop against the portable one, on a jittered, moving block
-// of water beside two walls.
+// The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force), on
+// a jittered, moving block of water beside two walls.
 #include "sph/stages.h"
 
 #include <bleedsim/scene.h>
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 namespace bleedsim::detail {
@@ -73,6 +74,32 @@ TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
     std::size_t mid = vector.s.ps.Size() / 2;
     while (vector.s.IsFrozen(mid)) ++mid;
     EXPECT_NEAR(vector.s.ps.rho[mid], 1000.0, 30.0);
+  }
+}
+
+TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
+  for (const bool scab : {false, true}) {
+    SCOPED_TRACE(scab ? "with scab" : "without scab");
+    Block vector(scab), portable(scab);
+    // The pressure stage leaves the pairs' lengths, which the vector loop needs.
+    PressureDfsph(0.0005, 100).Run(vector.s);
+    PressureDfsph(0.0005, 100).Run(portable.s);
+    for (Block* b : {&vector, &portable}) std::fill(b->s.ps.a.begin(), b->s.ps.a.end(), Eigen::Vector3f::Zero());
+    SurfaceTensionAkinci2013 a(0.072, 1.0), b(0.072, 1.0);
+    b.SetVectorKernels(false);
+    a.Run(vector.s);
+    b.Run(portable.s);
+    double largest = 0, err = 0;
+    std::size_t pulled = 0;
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+      largest = std::max(largest, double(portable.s.ps.a[i].norm()));
+      err = std::max(err, double((vector.s.ps.a[i] - portable.s.ps.a[i]).norm()));
+      pulled += portable.s.ps.a[i].norm() > 0.0f;
+    }
+    // Most particles feel a force (scab none), and the loops agree within float rounding.
+    EXPECT_GT(pulled, vector.s.ps.Size() / (scab ? 2 : 1) - 1);
+    EXPECT_GT(largest, 0.0);
+    EXPECT_LT(err, 1e-5 * largest);
   }
 }
 

@@ -135,10 +135,13 @@ class SurfaceTensionAkinci2013 final : public Stage {
     return kCalibration * sigma / (rho0 * rho0 * spacing * spacing);
   }
   static constexpr double kCalibration = 5.0;
+  /// @brief Off: the force's pairs in the portable loop only (the tests compare the two).
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
 
  private:
   double sigma_;
   double wetting_;
+  bool vector_kernels_ = true;
   std::vector<Eigen::Vector3f> normals_;
 };
 
