@@ -13,6 +13,7 @@
 
 #include "core/cpu.h"
 #include "core/parallel.h"
+#include "sph/pair_lanes.h"
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 #include <immintrin.h>
@@ -39,19 +40,6 @@ struct FactorSums {
 };
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* j) {
-  return _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(j)));
-}
-__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint32_t* j) {
-  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j));
-}
-
-__attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
-  const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-  const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
-  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
-}
-
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
 // first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
 // double and rounded, as in the scalar loop; the kernel sums are in float lanes. The pairs with

@@ -1,0 +1,30 @@
+// Helpers of the pair loops that run eight pairs at a time in AVX2 float lanes (DFSPH's factor
+// pass, surface tension's force).
+#pragma once
+
+#include "core/cpu.h"
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+#include <immintrin.h>
+
+#include <cstdint>
+
+namespace bleedsim::detail {
+
+/// @brief Eight neighbour indices from a list of either width, as 32-bit lanes.
+__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* j) {
+  return _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(j)));
+}
+__attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint32_t* j) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j));
+}
+
+/// @brief The sum of the eight lanes.
+__attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
+  const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+}
+
+}  // namespace bleedsim::detail
+#endif
