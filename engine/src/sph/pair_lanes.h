@@ -7,6 +7,8 @@
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 #include <immintrin.h>
 
+#include <Eigen/Core>
+
 #include <cstdint>
 
 namespace bleedsim::detail {
@@ -24,6 +26,17 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
   const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
   const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
   return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+}
+
+/// @brief Axis a of x_i − x_j for eight neighbours (idx3 = 3j), taken in double and rounded to float.
+__attribute__((target("avx2"))) inline __m256 Offsets(const double* x, __m256i idx3, int a,
+                                                      const Eigen::Vector3d& xi) {
+  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), zero = _mm256_setzero_pd();
+  const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
+  const __m256d xa = _mm256_set1_pd(xi[a]);
+  const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_castsi256_si128(ia), all, 8));
+  const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_extracti128_si256(ia, 1), all, 8));
+  return _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
 }
 
 }  // namespace bleedsim::detail

@@ -55,9 +55,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
   // The masked gathers (all lanes on), whose pass-through lanes are defined.
   const __m256 zero = _mm256_setzero_ps();
-  const __m256d zero_pd = _mm256_setzero_pd();
   const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
-  const __m256d all_pd = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
@@ -69,12 +67,8 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
     __m256 r[3], vj[3];
     for (int a = 0; a < 3; ++a) {
-      const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
-      const __m256d xa = _mm256_set1_pd(xi[a]);
-      const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero_pd, x, _mm256_castsi256_si128(ia), all_pd, 8));
-      const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero_pd, x, _mm256_extracti128_si256(ia, 1), all_pd, 8));
-      r[a] = _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
-      vj[a] = _mm256_mask_i32gather_ps(zero, vf, ia, all_ps, 4);
+      r[a] = Offsets(x, idx3, a, xi);
+      vj[a] = _mm256_mask_i32gather_ps(zero, vf, _mm256_add_epi32(idx3, _mm256_set1_epi32(a)), all_ps, 4);
     }
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));

@@ -104,7 +104,6 @@ class ViscosityWeiler2018 final : public Stage {
 
  private:
   double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, const Eigen::Vector3d& r) const;
-  /// @brief The skin's and walls' no-slip friction on particle i, 1/s (the explicit solver's).
   /// @brief The no-slip walls' friction on particle i, per unit velocity (1/s), and into `pull`
   /// the same weighted by the walls' own velocities (m/s²).
   static double WallFriction(const SimState& s, std::size_t i, Eigen::Vector3d& pull);

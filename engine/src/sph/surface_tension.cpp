@@ -30,17 +30,6 @@ double Cohesion(double r, double h, double c, double h6) {
 }
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-// Axis a of x_i − x_j for eight neighbours (idx3 = 3j), taken in double and rounded to float.
-__attribute__((target("avx2"))) inline __m256 Offsets(const double* x, __m256i idx3, int a,
-                                                      const Eigen::Vector3d& xi) {
-  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), zero = _mm256_setzero_pd();
-  const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
-  const __m256d xa = _mm256_set1_pd(xi[a]);
-  const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_castsi256_si128(ia), all, 8));
-  const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_extracti128_si256(ia, 1), all, 8));
-  return _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
-}
-
 // What the force's pair loop needs of the particles and of the constants, in float.
 struct TensionInputs {
   const double* x;       // positions, xyz
@@ -109,7 +98,6 @@ __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j,
   }
   return -Eigen::Vector3f(HorizontalSum(sum[0]), HorizontalSum(sum[1]), HorizontalSum(sum[2]));
 }
-
 #endif
 
 }  // namespace
