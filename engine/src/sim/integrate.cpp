@@ -3,6 +3,7 @@
 #include "sph/stages.h"
 
 #include "core/parallel.h"
+#include "sph/pair_lanes.h"
 
 #include <bleedsim/errors.h>
 
@@ -13,6 +14,38 @@
 #include <string>
 
 namespace bleedsim::detail {
+namespace {
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+// The CFL pass's choice of pairs, eight at a time: those particle i takes (a frozen neighbour, or
+// a moving one of higher index: the lower index takes a moving pair) whose two speeds, times
+// `margin`, could exceed `known`; most pairs (slow blood) fail it. `pair(c)` is called for each
+// chosen one, c its place in the list. Returns the pairs looked at, the whole eights of m.
+template <class Index, class Fn>
+__attribute__((target("avx2"))) std::size_t CflPairsAvx2(const Index* j, std::size_t m, std::size_t i, float si,
+                                                         float known, float margin, const float* speed,
+                                                         const float* timer, float threshold, Fn&& pair) {
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  const __m256 vsi = _mm256_set1_ps(si), vknown = _mm256_set1_ps(known), vmargin = _mm256_set1_ps(margin);
+  const __m256 vthreshold = _mm256_set1_ps(threshold);
+  const __m256i vi = _mm256_set1_epi32(static_cast<int>(i));
+  std::size_t k = 0;
+  for (; k + 8 <= m; k += 8) {
+    const __m256i idx = LoadIndices(j + k);
+    const __m256 sum = _mm256_mul_ps(_mm256_add_ps(vsi, _mm256_mask_i32gather_ps(zero, speed, idx, all_ps, 4)), vmargin);
+    const __m256 fast = _mm256_cmp_ps(sum, vknown, _CMP_NLE_UQ);  // not ≤, as the portable test
+    if (_mm256_movemask_ps(fast) == 0) continue;
+    const __m256 frozen = _mm256_cmp_ps(_mm256_mask_i32gather_ps(zero, timer, idx, all_ps, 4), vthreshold, _CMP_GE_OQ);
+    const __m256 after = _mm256_castsi256_ps(_mm256_cmpgt_epi32(idx, vi));
+    auto chosen = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(fast, _mm256_or_ps(frozen, after))));
+    for (; chosen != 0; chosen &= chosen - 1) pair(k + static_cast<std::size_t>(__builtin_ctz(chosen)));
+  }
+  return k;
+}
+#endif
+
+}  // namespace
 
 void UpdateSkinContact(SimState& s, std::size_t i, bool project) {
   auto& ps = s.ps;
@@ -77,6 +110,10 @@ void Integrate::Run(SimState& s) {
   float fastest_f = 0.0f;
   std::atomic<float> closing{0.0f};
   constexpr float kMargin = 1.0f + 1e-5f;
+  // The pairs' first tests eight at a time (the same tests in float lanes: the same choice).
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  const bool vector = vector_kernels_ && CpuHasAvx2();
+#endif
   auto extremes = [&](bool against) {
     return ParallelReduce(
         "integrate_extremes", s.MovingCount(), Extremes{},
@@ -97,23 +134,33 @@ void Integrate::Run(SimState& s) {
           const auto nb = s.grid.Neighbors(i);
           const float si = speed_[i];
           float known = closing.load(std::memory_order_relaxed);
+          auto pair = [&](std::size_t j, bool frozen) {
+            const Eigen::Vector3f dv = frozen ? vi : Eigen::Vector3f(vi - ps.v[j].cast<float>());
+            const Eigen::Vector3f dv_ahead = dv + (frozen ? ai : Eigen::Vector3f(ai - ahead_f * (ps.a[j] + g)));
+            if (!approach) {
+              rel2 = std::max(rel2, std::max(dv.squaredNorm(), dv_ahead.squaredNorm()));
+              return;
+            }
+            const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
+            const float w = std::min({0.0f, dv.dot(r), dv_ahead.dot(r)});
+            rel2 = std::max(rel2, w * w / std::max(r.squaredNorm(), 1e-30f));
+          };
           if ((si + fastest_f) * kMargin > known) nb.Visit([&](const auto* idx) {
-            for (std::size_t k = 0; k < nb.size(); ++k) {
+            std::size_t k = 0;
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+            if (vector) {
+              k = CflPairsAvx2(idx, nb.size(), i, si, known, kMargin, speed_.data(), ps.timer.data(),
+                               s.freeze_threshold, [&](std::size_t c) { pair(idx[c], s.IsFrozen(idx[c])); });
+            }
+#endif
+            for (; k < nb.size(); ++k) {
               const std::size_t j = idx[k];
               // A pair of moving particles is in both lists, with the same speed both ways: the
               // lower index takes it. Frozen scab has no list of its own.
               const bool frozen = s.IsFrozen(j);
               if (j < i && !frozen) continue;
               if ((si + speed_[j]) * kMargin <= known) continue;
-              const Eigen::Vector3f dv = frozen ? vi : Eigen::Vector3f(vi - ps.v[j].cast<float>());
-              const Eigen::Vector3f dv_ahead = dv + (frozen ? ai : Eigen::Vector3f(ai - ahead_f * (ps.a[j] + g)));
-              if (!approach) {
-                rel2 = std::max(rel2, std::max(dv.squaredNorm(), dv_ahead.squaredNorm()));
-                continue;
-              }
-              const Eigen::Vector3f r = s.grid.Delta(ps.x[i], ps.x[j]).cast<float>();
-              const float w = std::min({0.0f, dv.dot(r), dv_ahead.dot(r)});
-              rel2 = std::max(rel2, w * w / std::max(r.squaredNorm(), 1e-30f));
+              pair(j, frozen);
             }
           });
           if (rel2 > known * known) {

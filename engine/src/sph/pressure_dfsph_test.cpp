@@ -1,5 +1,6 @@
-// The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force), on
-// a jittered, moving block of water beside two walls.
+// The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force, the
+// implicit viscosity's preconditioner, the CFL pass), on a jittered, moving block of water beside
+// two walls.
 #include "sph/stages.h"
 
 #include <bleedsim/scene.h>
@@ -100,6 +101,78 @@ TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
     EXPECT_GT(pulled, vector.s.ps.Size() / (scab ? 2 : 1) - 1);
     EXPECT_GT(largest, 0.0);
     EXPECT_LT(err, 1e-5 * largest);
+  }
+}
+
+TEST(ViscosityWeiler2018, VectorPreconditionerLoopMatchesThePortableLoop) {
+  for (const bool scab : {false, true}) {
+    SCOPED_TRACE(scab ? "with scab" : "without scab");
+    Block vector(scab), portable(scab);
+    // Hardening blood, 20 to 200 Pa·s: stiff enough at this step for the backward solve.
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> mu(20.0f, 200.0f);
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) vector.s.ps.mu[i] = portable.s.ps.mu[i] = mu(rng);
+    // Scab keeps the density it froze with (the pressure stage updates the moving particles').
+    for (Block* b : {&vector, &portable}) std::fill(b->s.ps.rho.begin(), b->s.ps.rho.end(), 1000.0f);
+    // The pressure stage leaves the pairs' lengths, which the vector loop needs.
+    PressureDfsph(0.0005, 100).Run(vector.s);
+    PressureDfsph(0.0005, 100).Run(portable.s);
+    const std::vector<Eigen::Vector3d> before = portable.s.ps.v;
+    ViscosityWeiler2018 a(vector.s.kernels, 0.05, 1e-10, 500), b(portable.s.kernels, 0.05, 1e-10, 500);
+    b.SetVectorKernels(false);
+    a.Solve(vector.s, 0.002);
+    b.Solve(portable.s, 0.002);
+    double largest = 0, change = 0, err = 0;
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+      largest = std::max(largest, portable.s.ps.v[i].norm());
+      change = std::max(change, (portable.s.ps.v[i] - before[i]).norm());
+      err = std::max(err, (vector.s.ps.v[i] - portable.s.ps.v[i]).norm());
+    }
+    // The solve changes the velocities by much (the blood is stiff), and both loops' systems give
+    // the same velocities within float rounding (7·10⁻⁸ of the largest here).
+    EXPECT_GT(change, 0.3 * largest);
+    EXPECT_LT(err, 1e-6 * largest);
+  }
+}
+
+TEST(Integrate, VectorCflPassTakesThePortablePassStep) {
+  // Random motion (the moving pairs close fastest), and one particle in scab moving at its first
+  // listed neighbour (a frozen pair sets the step; the eight-lane pass must not drop it).
+  for (const int which : {0, 1, 2}) {
+    const bool scab = which > 0, lone = which == 2;
+    SCOPED_TRACE(lone ? "one particle in scab" : scab ? "with scab" : "without scab");
+    Block vector(scab), portable(scab);
+    for (Block* block : {&vector, &portable}) {
+      auto& s = block->s;
+      if (lone) {
+        for (std::size_t i = 0; i < s.ps.Size(); ++i) {
+          s.ps.timer[i] = i == s.ps.Size() / 2 ? 0.0f : 2.0f;
+          s.ps.v[i].setZero();
+        }
+        NeighborSearch().Run(s);
+        ASSERT_EQ(s.MovingCount(), 1u);
+        const std::size_t i = s.MovingAt(0);
+        ASSERT_GE(s.grid.Neighbors(i).size(), 8u);
+        const std::size_t j = *s.grid.Neighbors(i).begin();
+        s.ps.v[i] = (s.ps.x[j] - s.ps.x[i]).normalized();
+      }
+      // The pairs' closing speeds set the step, far below max_dt.
+      block->scene.time.cfl_speed = TimeParams::CflSpeed::kApproach;
+      block->scene.time.max_dt = 0.05;
+      s.t_limit = 1.0;
+    }
+    PressureDfsph pa(0.0005, 100), pb(0.0005, 100);
+    Integrate a, b;
+    b.SetVectorKernels(false);
+    a.SetImplicitPressure(&pa);
+    b.SetImplicitPressure(&pb);
+    pa.Run(vector.s);
+    pb.Run(portable.s);
+    a.Run(vector.s);
+    b.Run(portable.s);
+    // Both passes find the same closing speed, to the bit.
+    EXPECT_LT(portable.s.dt, 0.9 * portable.scene.time.max_dt);
+    EXPECT_EQ(vector.s.dt, portable.s.dt);
   }
 }
 

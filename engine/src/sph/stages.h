@@ -101,6 +101,9 @@ class ViscosityWeiler2018 final : public Stage {
   /// @brief Replaces ps.v (the velocity with every other force applied) by the solution of
   /// (I + dt·L) v = v*.
   void Solve(SimState& s, double dt);
+  /// @brief Whether the preconditioner's pair loop may run eight pairs at a time in AVX2 lanes
+  /// (where the CPU has it; on by default). Tests compare it with the portable loop.
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
 
  private:
   double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, const Eigen::Vector3d& r) const;
@@ -119,6 +122,7 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij
   std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown
+  bool vector_kernels_ = true;
 };
 
 /// @brief Cohesion and curvature surface tension [Akinci et al. 2013] on MCG03's colour field.
@@ -168,12 +172,16 @@ class Integrate final : public Stage {
   void SetImplicitPressure(PressureDfsph* p) { implicit_pressure_ = p; }
   /// @brief Particles flagged for removal by the open domain in the last Run().
   std::vector<std::uint8_t>& Leaving() { return leaving_; }
+  /// @brief Whether the CFL pass may choose its pairs eight at a time in AVX2 lanes (where the
+  /// CPU has it; on by default). Tests compare it with the portable loop.
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
 
  private:
   std::vector<std::uint8_t> leaving_;
   std::vector<float> speed_;  // each particle's larger speed of the step's two ends (scab: 0)
   ViscosityWeiler2018* implicit_viscosity_ = nullptr;
   PressureDfsph* implicit_pressure_ = nullptr;
+  bool vector_kernels_ = true;
 };
 
 /// @brief Hardening of [UOF] §2.3: layers by distance from the free surface, timers at the

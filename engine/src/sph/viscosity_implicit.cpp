@@ -9,6 +9,7 @@
 #include "sph/stages.h"
 
 #include "core/parallel.h"
+#include "sph/pair_lanes.h"
 
 #include <Eigen/Dense>
 
@@ -24,6 +25,94 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
 constexpr double kExplicitStiffness = 0.01;
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+// What the preconditioner's pair loop reads of every particle, and its constants.
+struct PreconditionInputs {
+  const double* x;
+  const float* rho;
+  const float* mu;
+  const float* timer;
+  const std::uint32_t* slot;
+  float threshold, h, eps;
+};
+
+// The preconditioner's pair loop eight pairs at a time (open axes only: no minimum image), with
+// the pairs' lengths of this step; the last partial eight from a copy padded with empty pairs
+// (length 0, index 0). The portable loop's terms in float lanes: each pair's dt·c_ij, its block
+// c·x_ij·x_ijᵀ summed as six scalars into the frozen or the moving sums, and the moving pairs'
+// √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed.
+template <class Index>
+__attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
+    const Index* j, std::size_t m, const float* len, const PreconditionInputs& in, const Eigen::Vector3d& xi,
+    float mu_i, float base, Eigen::Vector3f* pair, std::uint32_t* pair_j, std::array<double, 6>& frozen_sum,
+    std::array<double, 6>& moving_sum) {
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  const __m256 vh = _mm256_set1_ps(in.h), veps = _mm256_set1_ps(in.eps), vthreshold = _mm256_set1_ps(in.threshold);
+  const __m256 vmu_i = _mm256_set1_ps(mu_i), vbase = _mm256_set1_ps(base), vhalf = _mm256_set1_ps(0.5f);
+  __m256 frozen[6] = {zero, zero, zero, zero, zero, zero}, moving[6] = {zero, zero, zero, zero, zero, zero};
+  alignas(32) std::uint32_t tail_j[8] = {};
+  alignas(32) float tail_len[8] = {};
+  alignas(32) float e[3][8];
+  std::size_t packed = 0;
+  for (std::size_t k = 0; k < m; k += 8) {
+    __m256i idx;
+    __m256 l;
+    if (k + 8 <= m) {
+      idx = LoadIndices(j + k);
+      l = _mm256_loadu_ps(len + k);
+    } else {
+      for (std::size_t c = k; c < m; ++c) {
+        tail_j[c - k] = j[c];
+        tail_len[c - k] = len[c];
+      }
+      idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_j));
+      l = _mm256_load_ps(tail_len);
+    }
+    const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
+    const __m256 r[3] = {Offsets(in.x, idx3, 0, xi), Offsets(in.x, idx3, 1, xi), Offsets(in.x, idx3, 2, xi)};
+    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
+                                    _mm256_mul_ps(r[2], r[2]));
+    // Within the support and apart (a padded lane has length 0).
+    const __m256 valid = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(l, vh, _CMP_LT_OQ), _mm256_cmp_ps(l, zero, _CMP_GT_OQ)),
+                                       _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
+    const __m256 is_frozen =
+        _mm256_cmp_ps(_mm256_mask_i32gather_ps(zero, in.timer, idx, all_ps, 4), vthreshold, _CMP_GE_OQ);
+    // μ_ij: a frozen neighbour takes particle i's own.
+    const __m256 mu_j = _mm256_mask_i32gather_ps(zero, in.mu, idx, all_ps, 4);
+    const __m256 mu_ij = _mm256_blendv_ps(_mm256_mul_ps(vhalf, _mm256_add_ps(vmu_i, mu_j)), vmu_i, is_frozen);
+    const __m256 rho_j = _mm256_mask_i32gather_ps(zero, in.rho, idx, all_ps, 4);
+    const __m256 q = _mm256_sub_ps(vh, l);
+    const __m256 denominator = _mm256_mul_ps(_mm256_mul_ps(rho_j, l), _mm256_add_ps(r2, veps));
+    const __m256 c = _mm256_and_ps(
+        valid, _mm256_div_ps(_mm256_mul_ps(_mm256_mul_ps(vbase, mu_ij), _mm256_mul_ps(q, q)),
+                             _mm256_blendv_ps(vh, denominator, valid)));
+    const __m256 c_frozen = _mm256_and_ps(c, is_frozen), c_moving = _mm256_andnot_ps(is_frozen, c);
+    const __m256 rr[6] = {_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[0], r[1]), _mm256_mul_ps(r[0], r[2]),
+                          _mm256_mul_ps(r[1], r[1]), _mm256_mul_ps(r[1], r[2]), _mm256_mul_ps(r[2], r[2])};
+    for (int a = 0; a < 6; ++a) {
+      frozen[a] = _mm256_add_ps(frozen[a], _mm256_mul_ps(c_frozen, rr[a]));
+      moving[a] = _mm256_add_ps(moving[a], _mm256_mul_ps(c_moving, rr[a]));
+    }
+    // The moving pairs' √c·x_ij, packed in order.
+    auto kept = static_cast<unsigned>(_mm256_movemask_ps(_mm256_andnot_ps(is_frozen, valid)));
+    if (kept == 0) continue;
+    const __m256 root = _mm256_sqrt_ps(c_moving);
+    for (int a = 0; a < 3; ++a) _mm256_store_ps(e[a], _mm256_mul_ps(root, r[a]));
+    for (; kept != 0; kept &= kept - 1) {
+      const int lane = __builtin_ctz(kept);
+      pair[packed] = Eigen::Vector3f(e[0][lane], e[1][lane], e[2][lane]);
+      pair_j[packed++] = in.slot[j[k + static_cast<std::size_t>(lane)]];
+    }
+  }
+  for (int a = 0; a < 6; ++a) {
+    frozen_sum[a] += HorizontalSum(frozen[a]);
+    moving_sum[a] += HorizontalSum(moving[a]);
+  }
+  return packed;
+}
+#endif
 
 }  // namespace
 
@@ -127,6 +216,19 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // those of particle i taken out of the pair loop, one division a pair.
   const double h = s.h, eps = 0.01 * s.h * s.h;
   const double coefficient = -10.0 * correction_ * s.mass * s.kernels.SpikyGradConstant() * dt;
+  // Eight pairs at a time where the pairs' lengths are at hand and no axis wraps.
+  bool vector = false;
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  vector = vector_kernels_ && lengths && !s.grid.AnyPeriodic() && CpuHasAvx2() && n > 0;
+  const PreconditionInputs in{n ? ps.x[0].data() : nullptr,
+                              ps.rho.data(),
+                              ps.mu.data(),
+                              ps.timer.data(),
+                              slot_.data(),
+                              s.freeze_threshold,
+                              static_cast<float>(h),
+                              static_cast<float>(eps)};
+#endif
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const double wall = WallFriction(s, i, wall_pull_[a]);
@@ -147,7 +249,17 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     const auto nb = s.grid.Neighbors(i);
     const float* len = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
     const double mu_i = ps.mu[i], base = coefficient / double(ps.rho[i]);
-    for (const std::uint32_t j : nb) {
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+    if (vector) {
+      nb.Visit([&](const auto* jj) {
+        k += PreconditionPairsAvx2(jj, nb.size(), len, in, ps.x[i], static_cast<float>(mu_i), static_cast<float>(base),
+                                   pair_.data() + k, pair_j_.data() + k, frozen_sum, moving_sum);
+      });
+    }
+#endif
+    // The portable loop takes the pairs the vector loop has not: all of them, or none.
+    const NeighborSpan rest = vector ? NeighborSpan(nullptr, nullptr, 0) : nb;
+    for (const std::uint32_t j : rest) {
       const Vector3d r = s.grid.Delta(ps.x[i], ps.x[j]);
       const double r2 = r.squaredNorm();
       const double length = len ? double(*len++) : std::sqrt(r2);
