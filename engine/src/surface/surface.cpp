@@ -93,16 +93,58 @@ struct CellIndex {
       }
     }
     starts.push_back(static_cast<std::uint32_t>(keyed.size()));
+    IndexRows();
   }
 
   std::size_t Cells() const { return keys.size(); }
 
   /// @brief The particles of the cells (cx, cy, z0 … z1): one run of the sorted particles.
   std::pair<std::uint32_t, std::uint32_t> Row(std::int64_t cx, std::int64_t cy, std::int64_t z0, std::int64_t z1) const {
-    const auto a = std::lower_bound(keys.begin(), keys.end(), detail::PackKey({cx, cy, z0}));
-    const auto b = std::upper_bound(a, keys.end(), detail::PackKey({cx, cy, z1}));
+    auto first = keys.begin(), last = keys.end();
+    if (!rows.empty()) {
+      // The row's own cells, from the table (none outside its box).
+      if (cx < row_x0 || cx >= row_x0 + row_nx || cy < row_y0 || cy >= row_y0 + row_ny) return {0, 0};
+      const auto [b, e] = rows[static_cast<std::size_t>((cx - row_x0) * row_ny + (cy - row_y0))];
+      first = keys.begin() + b;
+      last = keys.begin() + e;
+    }
+    const auto a = std::lower_bound(first, last, detail::PackKey({cx, cy, z0}));
+    const auto b = std::upper_bound(a, last, detail::PackKey({cx, cy, z1}));
     return {starts[a - keys.begin()], starts[b - keys.begin()]};
   }
+
+ private:
+  // Where each row of cells along z (cx, cy) starts and ends among the keys, in a table over the
+  // cells' box in x and y: a brick asks for about fifty rows, which a search over all the keys
+  // (a dozen mispredicted branches each) made a tenth of the surface's time. Left empty (the
+  // search over all the keys) where the box is too sparse for a table.
+  void IndexRows() {
+    if (keys.empty()) return;
+    constexpr std::int64_t kBias = 1 << 20;
+    auto axis = [&](std::uint64_t key, int shift) { return static_cast<std::int64_t>(key >> shift & 0x1FFFFF) - kBias; };
+    std::int64_t x1 = axis(keys.back(), 42), y0 = axis(keys[0], 21), y1 = y0;
+    row_x0 = axis(keys[0], 42);
+    for (const std::uint64_t k : keys) {
+      y0 = std::min(y0, axis(k, 21));
+      y1 = std::max(y1, axis(k, 21));
+    }
+    row_y0 = y0;
+    row_nx = x1 - row_x0 + 1;
+    row_ny = y1 - y0 + 1;
+    const auto table = static_cast<std::size_t>(row_nx * row_ny);
+    if (table > 16 * keys.size() + 4096) return;
+    rows.assign(table, {0, 0});
+    for (std::size_t c = 0; c < keys.size();) {
+      const std::uint64_t row = keys[c] >> 21;
+      std::size_t e = c + 1;
+      while (e < keys.size() && keys[e] >> 21 == row) ++e;
+      rows[static_cast<std::size_t>((axis(keys[c], 42) - row_x0) * row_ny + (axis(keys[c], 21) - row_y0))] = {
+          static_cast<std::uint32_t>(c), static_cast<std::uint32_t>(e)};
+      c = e;
+    }
+  }
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> rows;
+  std::int64_t row_x0 = 0, row_y0 = 0, row_nx = 0, row_ny = 0;
 };
 
 }  // namespace
