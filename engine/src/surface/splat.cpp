@@ -1,5 +1,5 @@
-// The surface field's splat (splat.h). Both loops take each row of a brick's points whole and
-// do the same arithmetic in the same order, with no fused multiply-add (target "avx2" alone
+// The surface field's splat (splat.h). Both loops take each row of a brick's own points whole
+// and do the same arithmetic in the same order, with no fused multiply-add (target "avx2" alone
 // has none), so that they give the same sums to the bit.
 #include "surface/splat.h"
 
@@ -21,14 +21,15 @@ struct Row {
 };
 using Rows = std::array<Row, kSide * kSide>;
 
-// The rows of a brick's points that pass within R of a particle at height py, pz; their count.
+// The rows of a brick's own points (j, k < 8) that pass within R of a particle at height py, pz;
+// their count.
 inline int RowsInReach(const SplatGrid& grid, float py, float pz, Rows& rows) {
   const float ry = (py - grid.lo[1]) * grid.inv_voxel, rz = (pz - grid.lo[2]) * grid.inv_voxel;
   const float reach = grid.r * grid.inv_voxel;
   const int j0 = std::max(0, static_cast<int>(std::ceil(ry - reach)));
-  const int j1 = std::min(kBrick, static_cast<int>(std::floor(ry + reach)));
+  const int j1 = std::min(kBrick - 1, static_cast<int>(std::floor(ry + reach)));
   const int k0 = std::max(0, static_cast<int>(std::ceil(rz - reach)));
-  const int k1 = std::min(kBrick, static_cast<int>(std::floor(rz + reach)));
+  const int k1 = std::min(kBrick - 1, static_cast<int>(std::floor(rz + reach)));
   const float r2 = grid.r * grid.r;
   int n = 0;
   for (int k = k0; k <= k1; ++k) {
@@ -44,9 +45,9 @@ inline int RowsInReach(const SplatGrid& grid, float py, float pz, Rows& rows) {
 
 }  // namespace
 
-// Adds a run of particles' weights k = (1 − s²)³ to the sums at a brick's points. The points
-// within R lie in a box of rows along x; each row is taken whole (9 points, the weight clamped
-// to 0 beyond R), as the vector version below takes it.
+// Adds a run of particles' weights k = (1 − s²)³ to the sums at a brick's own points. The points
+// within R lie in a box of rows along x; each row is taken whole (its 8 own points, the weight
+// clamped to 0 beyond R), as the vector version below takes it.
 void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
                       float* __restrict sums) {
   float* __restrict w = sums;
@@ -60,7 +61,7 @@ void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t co
     const int nrows = RowsInReach(grid, py, pz, rows);
     for (int r = 0; r < nrows; ++r) {
       const auto [row, dyz] = rows[r];
-      for (int i = 0; i < kSide; ++i) {
+      for (int i = 0; i < kBrick; ++i) {
         const float dx = grid.g[0][i] - px;
         const float q = std::max(0.0f, 1.0f - (dx * dx + dyz) * grid.inv_r2);
         const float kw = q * q * q;
@@ -75,11 +76,11 @@ void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t co
 }
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-// The same with a row's first 8 points in one register (and the same arithmetic: no fused
+// The same with a row's 8 own points in one register (and the same arithmetic: no fused
 // multiply-add, so both give the same sums to the bit).
 __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, const float* h, std::uint32_t count,
                                                   const SplatGrid& grid, float* sums) {
-  static_assert(kSide == 9, "a row is 8 points in a register and one more");
+  static_assert(kBrick == 8, "a row's own points are 8, a register");
   float* w = sums;
   float* wx = w + kPoints;
   float* wy = wx + kPoints;
@@ -93,8 +94,6 @@ __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, cons
     const int nrows = RowsInReach(grid, py, pz, rows);
     const __m256 dx = _mm256_sub_ps(gx, _mm256_set1_ps(px));
     const __m256 dx2 = _mm256_mul_ps(dx, dx);
-    const float dx_last = grid.g[0][kBrick] - px;
-    const float dx2_last = dx_last * dx_last;
     const __m256 vx = _mm256_set1_ps(px), vy = _mm256_set1_ps(py), vz = _mm256_set1_ps(pz), vh = _mm256_set1_ps(hp);
     for (int r = 0; r < nrows; ++r) {
       const auto [row, dyz] = rows[r];
@@ -106,14 +105,6 @@ __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, cons
       _mm256_storeu_ps(wy + row, _mm256_add_ps(_mm256_loadu_ps(wy + row), _mm256_mul_ps(kw, vy)));
       _mm256_storeu_ps(wz + row, _mm256_add_ps(_mm256_loadu_ps(wz + row), _mm256_mul_ps(kw, vz)));
       _mm256_storeu_ps(wh + row, _mm256_add_ps(_mm256_loadu_ps(wh + row), _mm256_mul_ps(kw, vh)));
-      const float ql = std::max(0.0f, 1.0f - (dx2_last + dyz) * grid.inv_r2);
-      const float kl = ql * ql * ql;
-      const int last = row + kBrick;
-      w[last] += kl;
-      wx[last] += kl * px;
-      wy[last] += kl * py;
-      wz[last] += kl * pz;
-      wh[last] += kl * hp;
     }
   }
 }

@@ -20,7 +20,9 @@ struct SplatGrid {
 };
 
 /// @brief Adds the weights k = (1 − s²)³ of `count` particles at x (hardening h) to the sums at a
-/// brick's points: Σw, Σw·x, Σw·y, Σw·z, Σw·h, kPoints floats each, one after the other.
+/// brick's own points (i, j, k < 8: those on its far faces are its neighbours' own, and the
+/// marching takes them from there): Σw, Σw·x, Σw·y, Σw·z, Σw·h, kPoints floats each, one after
+/// the other. The far faces' sums are left as they are.
 void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
                       float* sums);
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS

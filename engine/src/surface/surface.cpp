@@ -218,6 +218,9 @@ struct ParticleField {
 
   using Ranges = std::vector<std::pair<std::uint32_t, std::uint32_t>>;
 
+  // φ at the brick's own points; those on its far faces are left far (their sums empty): they
+  // are the neighbours' own, which the marching takes from there, and where no neighbour brick
+  // exists no particle reaches them (the bricks cover every support by a voxel more).
   void Evaluate(const BrickKey& origin, float* phi, float* hard) const {
     thread_local Ranges moving_ranges, still_ranges;
     thread_local Sums sums;
