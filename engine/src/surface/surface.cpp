@@ -424,9 +424,12 @@ void Smooth(SurfaceMesh& m, int passes, SmoothBuffers& b) {
         next[i] = m.vertices[i];
         return;
       }
+      // The mean of the one ring: each neighbour once, as the corner after this vertex in one of
+      // its triangles (the mesh is closed and oriented: every edge's two triangles run it both
+      // ways), not twice with the corners before.
       Eigen::Vector3f mean = Eigen::Vector3f::Zero();
-      for (std::uint32_t k = start[i]; k < start[i + 1]; ++k) mean += m.vertices[adj[k]];
-      mean /= static_cast<float>(start[i + 1] - start[i]);
+      for (std::uint32_t k = start[i]; k < start[i + 1]; k += 2) mean += m.vertices[adj[k]];
+      mean /= static_cast<float>((start[i + 1] - start[i]) / 2);
       next[i] = m.vertices[i] + f * (mean - m.vertices[i]);
     });
     m.vertices.swap(next);
