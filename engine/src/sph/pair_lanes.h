@@ -1,5 +1,5 @@
 // Helpers of the pair loops that run eight pairs at a time in AVX2 float lanes (DFSPH's factor
-// pass, surface tension's force).
+// pass, surface tension's force, the implicit viscosity's preconditioner, the CFL pass).
 #pragma once
 
 #include "core/cpu.h"
@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include <cstddef>
 #include <cstdint>
 
 namespace bleedsim::detail {
@@ -19,6 +20,26 @@ __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* 
 }
 __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint32_t* j) {
   return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j));
+}
+
+/// @brief Pairs k … k + 7 of a list of m: their neighbours' indices and the pairs' lengths, the
+/// last partial eight padded with empty pairs (index 0, length 0).
+template <class Index>
+__attribute__((target("avx2"))) inline void LoadPairs(const Index* j, const float* len, std::size_t k, std::size_t m,
+                                                      __m256i& idx, __m256& l) {
+  if (k + 8 <= m) {
+    idx = LoadIndices(j + k);
+    l = _mm256_loadu_ps(len + k);
+    return;
+  }
+  alignas(32) std::uint32_t tail_j[8] = {};
+  alignas(32) float tail_len[8] = {};
+  for (std::size_t c = k; c < m; ++c) {
+    tail_j[c - k] = j[c];
+    tail_len[c - k] = len[c];
+  }
+  idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_j));
+  l = _mm256_load_ps(tail_len);
 }
 
 /// @brief The sum of the eight lanes.

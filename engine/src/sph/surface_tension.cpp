@@ -57,22 +57,10 @@ __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j,
   const __m256 vtiny = _mm256_set1_ps(1e-12f), vtwo = _mm256_set1_ps(2.0f);
   const __m256 vn[3] = {_mm256_set1_ps(ni.x()), _mm256_set1_ps(ni.y()), _mm256_set1_ps(ni.z())};
   __m256 sum[3] = {zero, zero, zero};
-  alignas(32) std::uint32_t tail_j[8] = {};
-  alignas(32) float tail_len[8] = {};
   for (std::size_t k = 0; k < m; k += 8) {
     __m256i idx;
     __m256 l;
-    if (k + 8 <= m) {
-      idx = LoadIndices(j + k);
-      l = _mm256_loadu_ps(len + k);
-    } else {
-      for (std::size_t e = k; e < m; ++e) {
-        tail_j[e - k] = j[e];
-        tail_len[e - k] = len[e];
-      }
-      idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_j));
-      l = _mm256_load_ps(tail_len);
-    }
+    LoadPairs(j, len, k, m, idx, l);
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
     const __m256 valid = _mm256_cmp_ps(l, vtiny, _CMP_GT_OQ);
     // K_ij = 2ρ0 / max(ρ_i + ρ_j, ρ0)

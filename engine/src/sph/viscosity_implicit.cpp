@@ -52,24 +52,12 @@ __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
   const __m256 vh = _mm256_set1_ps(in.h), veps = _mm256_set1_ps(in.eps), vthreshold = _mm256_set1_ps(in.threshold);
   const __m256 vmu_i = _mm256_set1_ps(mu_i), vbase = _mm256_set1_ps(base), vhalf = _mm256_set1_ps(0.5f);
   __m256 frozen[6] = {zero, zero, zero, zero, zero, zero}, moving[6] = {zero, zero, zero, zero, zero, zero};
-  alignas(32) std::uint32_t tail_j[8] = {};
-  alignas(32) float tail_len[8] = {};
   alignas(32) float e[3][8];
   std::size_t packed = 0;
   for (std::size_t k = 0; k < m; k += 8) {
     __m256i idx;
     __m256 l;
-    if (k + 8 <= m) {
-      idx = LoadIndices(j + k);
-      l = _mm256_loadu_ps(len + k);
-    } else {
-      for (std::size_t c = k; c < m; ++c) {
-        tail_j[c - k] = j[c];
-        tail_len[c - k] = len[c];
-      }
-      idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_j));
-      l = _mm256_load_ps(tail_len);
-    }
+    LoadPairs(j, len, k, m, idx, l);
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
     const __m256 r[3] = {Offsets(in.x, idx3, 0, xi), Offsets(in.x, idx3, 1, xi), Offsets(in.x, idx3, 2, xi)};
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
