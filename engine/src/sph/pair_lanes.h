@@ -3,6 +3,7 @@
 #pragma once
 
 #include "core/cpu.h"
+#include "sim/sim_state.h"
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 #include <immintrin.h>
@@ -13,6 +14,13 @@
 #include <cstdint>
 
 namespace bleedsim::detail {
+
+/// @brief Whether a stage's pair loop may take the pairs eight at a time in AVX2 lanes on the
+/// pressure stage's pair lengths: they are this step's, no axis wraps (the lanes take no minimum
+/// image) and the CPU has AVX2.
+inline bool PairLanesUsable(const SimState& s) {
+  return s.PairLengthsCurrent() && !s.grid.AnyPeriodic() && CpuHasAvx2() && s.ps.Size() > 0;
+}
 
 /// @brief Eight neighbour indices from a list of either width, as 32-bit lanes.
 __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* j) {

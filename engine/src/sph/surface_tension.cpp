@@ -114,7 +114,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   // The pairs' lengths from the pressure stage where it made them this step (DFSPH always).
   const bool lengths = s.PairLengthsCurrent();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-  const bool vector = vector_kernels_ && lengths && !s.grid.AnyPeriodic() && CpuHasAvx2() && n > 0;
+  const bool vector = vector_kernels_ && PairLanesUsable(s);
   const TensionInputs in{n ? ps.x[0].data() : nullptr,
                          ps.rho.data(),
                          n ? normals_[0].data() : nullptr,

@@ -207,7 +207,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // Eight pairs at a time where the pairs' lengths are at hand and no axis wraps.
   bool vector = false;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-  vector = vector_kernels_ && lengths && !s.grid.AnyPeriodic() && CpuHasAvx2() && n > 0;
+  vector = vector_kernels_ && PairLanesUsable(s);
   const PreconditionInputs in{n ? ps.x[0].data() : nullptr,
                               ps.rho.data(),
                               ps.mu.data(),
