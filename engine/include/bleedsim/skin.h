@@ -5,7 +5,10 @@
 
 #include <Eigen/Core>
 
+#include <array>
+
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -32,6 +35,15 @@ struct SkinSample {
   bool on_rim = false;     ///< closest point on an open mesh's boundary edge (no inside there)
 };
 
+/// @brief What Skin::Query() looked up in the field for the voxel around a point: the closest
+/// triangles its eight corners store where they are in the band. A caller that keeps one per particle
+/// lets the next query in the same voxel skip the field; the answer is the same.
+struct SkinVoxelMemo {
+  std::array<int, 3> voxel{std::numeric_limits<int>::min(), 0, 0};  ///< none yet
+  std::uint8_t in_band = 0;              ///< bit c: corner c is in the band
+  std::array<int, 8> corner_triangle{};  ///< where it is, its closest triangle
+};
+
 /// @brief A skin's narrow-band distance field. Immutable after construction, so one Skin may be
 /// queried from many threads and shared by many simulations.
 class Skin {
@@ -47,6 +59,9 @@ class Skin {
 
   /// @brief Signed distance and outward normal of the closest skin point to `p`.
   SkinSample Query(const Eigen::Vector3d& p) const;
+  /// @brief As Query(p), taking the field's corner values from `memo` where it holds p's voxel,
+  /// and leaving p's voxel's there.
+  SkinSample Query(const Eigen::Vector3d& p, SkinVoxelMemo& memo) const;
 
   const TriangleMesh& Mesh() const { return mesh_; }
   /// @brief Whether every edge has two triangles (a closed surface with an inside).

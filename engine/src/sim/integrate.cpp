@@ -49,7 +49,7 @@ __attribute__((target("avx2"))) std::size_t CflPairsAvx2(const Index* j, std::si
 
 void UpdateSkinContact(SimState& s, std::size_t i, bool project) {
   auto& ps = s.ps;
-  const SkinSample q = s.skin->Query(ps.x[i]);
+  const SkinSample q = i < s.skin_memo.size() ? s.skin->Query(ps.x[i], s.skin_memo[i]) : s.skin->Query(ps.x[i]);
   if (!q.near) {
     ps.side[i] = 0;
     ps.skin_d[i] = static_cast<float>(s.skin->Band());
@@ -275,6 +275,7 @@ void Integrate::Run(SimState& s) {
   constexpr long kSkinRequery = 8;
   const double creep = 0.01 * s.spacing;
   const float band = s.skin ? static_cast<float>(s.skin->Band()) : 0.0f;
+  if (s.skin) s.skin_memo.resize(n);
   ParallelFor("integrate_boundary", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
     const Eigen::Vector3d step_move = dt * ps.v[i];

@@ -22,6 +22,9 @@ struct SimState {
   const Scene& scene;
   ParticleStore ps;
   std::shared_ptr<const Skin> skin;      // nullptr without a skin
+  /// @brief Per particle index, the skin field's corners its last query looked up (right for
+  /// their own voxel whichever particle left them: a reorder only costs lookups).
+  std::vector<SkinVoxelMemo> skin_memo;
   KernelsMueller2003 kernels;
   std::optional<WallTables> wall;        // set when there is a skin
   HashGrid grid;

@@ -235,23 +235,43 @@ std::size_t Skin::FieldBytes() const {
 }
 
 SkinSample Skin::Query(const Eigen::Vector3d& p) const {
+  SkinVoxelMemo memo;
+  return Query(p, memo);
+}
+
+SkinSample Skin::Query(const Eigen::Vector3d& p, SkinVoxelMemo& memo) const {
   SkinSample out;
   const openvdb::Vec3d ip = field_->transform->worldToIndex(openvdb::Vec3d(p.x(), p.y(), p.z()));
   const openvdb::Coord base(static_cast<int>(std::floor(ip.x())), static_cast<int>(std::floor(ip.y())),
                             static_cast<int>(std::floor(ip.z())));
-  openvdb::tree::ValueAccessor<const openvdb::Int32Tree, false> acc(field_->triangle->tree());
-  std::array<int, 8> candidates{};
-  int ncand = 0;
-  // Most particles in flight are far from the skin: when the voxel holding p lies outside the
-  // band (which is two voxels wider than any caller needs), so do its neighbours' candidates.
+  // The corner nearest p (rounding takes the floor or the one above it on each axis).
   const openvdb::Coord nearest(static_cast<int>(std::lround(ip.x())), static_cast<int>(std::lround(ip.y())),
                                static_cast<int>(std::lround(ip.z())));
-  int probe = 0;
-  const bool in_band = acc.probeValue(nearest, probe);
+  const int nearest_corner = (nearest.x() - base.x()) | (nearest.y() - base.y()) << 1 | (nearest.z() - base.z()) << 2;
+  if (memo.voxel != std::array<int, 3>{base.x(), base.y(), base.z()}) {
+    memo.voxel[0] = std::numeric_limits<int>::min();
+    openvdb::tree::ValueAccessor<const openvdb::Int32Tree, false> acc(field_->triangle->tree());
+    // Most particles in flight are far from the skin: when the voxel holding p lies outside the
+    // band (which is two voxels wider than any caller needs), so do its neighbours' candidates,
+    // and the other corners are not looked up (nor kept).
+    int probe = 0;
+    if (acc.probeValue(nearest, probe)) {
+      memo.in_band = 0;
+      for (int c = 0; c < 8; ++c) {
+        int& tri = memo.corner_triangle[static_cast<std::size_t>(c)];
+        if (acc.probeValue(base.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1), tri)) {
+          memo.in_band = static_cast<std::uint8_t>(memo.in_band | 1 << c);
+        }
+      }
+      memo.voxel = {base.x(), base.y(), base.z()};
+    }
+  }
+  std::array<int, 8> candidates{};
+  int ncand = 0;
+  const bool in_band = memo.voxel[0] != std::numeric_limits<int>::min() && (memo.in_band >> nearest_corner & 1);
   for (int c = 0; in_band && c < 8; ++c) {
-    const openvdb::Coord ijk = base.offsetBy(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-    int tri = 0;
-    if (!acc.probeValue(ijk, tri)) continue;
+    if (!(memo.in_band >> c & 1)) continue;
+    const int tri = memo.corner_triangle[static_cast<std::size_t>(c)];
     if (std::find(candidates.begin(), candidates.begin() + ncand, tri) == candidates.begin() + ncand) {
       candidates[ncand++] = tri;
     }

@@ -110,6 +110,39 @@ TEST(Skin, ForearmMatchesBruteForce) {
   EXPECT_GT(checked, 250);
 }
 
+TEST(Skin, AQueryWithAMemoAnswersAsOneWithout) {
+  // A particle creeping in small steps (most in the voxel of the last query, some across into the
+  // next), jumping now and then, and leaving the band: with its memo the same answer to the bit.
+  const TriangleMesh mesh = MakeSkinMesh(Shape("forearm"), ".");
+  Skin skin(mesh, 0.002, 0.008);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> step(-0.0004, 0.0004), jump(-0.03, 0.03);
+  Eigen::Vector3d p(0.0, 0.026, 0.0);
+  SkinVoxelMemo memo;
+  int near = 0, far = 0;
+  for (int k = 0; k < 3000; ++k) {
+    if (k % 100 == 99) p = Eigen::Vector3d(jump(rng), jump(rng), jump(rng));
+    else p += Eigen::Vector3d(step(rng), step(rng), step(rng));
+    const SkinSample with = skin.Query(p, memo), without = skin.Query(p);
+    ASSERT_EQ(with.near, without.near) << p.transpose();
+    ASSERT_EQ(with.distance, without.distance) << p.transpose();
+    ASSERT_EQ(with.on_rim, without.on_rim);
+    if (with.near) {
+      ASSERT_EQ(with.normal, without.normal);
+      ++near;
+    } else {
+      ++far;
+    }
+  }
+  EXPECT_GT(near, 1000);
+  EXPECT_GT(far, 100);
+  // A memo another voxel's query left is taken for that voxel only.
+  SkinVoxelMemo stale;
+  skin.Query(Eigen::Vector3d(0.0, 0.026, 0.0), stale);
+  const Eigen::Vector3d elsewhere(0.05, -0.03, 0.01);
+  EXPECT_EQ(skin.Query(elsewhere, stale).distance, skin.Query(elsewhere).distance);
+}
+
 TEST(Skin, SlidingTurnsByTheSharpestEdgeAndOnlyValleysClose) {
   // A plane: flat inside, but sliding off its edge turns the closest point round it; blood on
   // either side never closes on it by sliding.
