@@ -387,18 +387,24 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
   // Each particle's row and column in the box, or none outside it.
   constexpr std::uint64_t kOutside = ~std::uint64_t{0};
   keys_.resize(n);
-  ParallelFor("grid_dense_keys", n, [&](std::size_t i) {
-    const auto c = cell_of(x[i]);
-    bool inside = true;
-    for (int a = 0; a < 3; ++a) inside &= c[a] >= box_min_[a] && c[a] < box_min_[a] + box_cells_[a];
-    keys_[i] = inside ? static_cast<std::uint64_t>((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2])) << 32 |
-                            static_cast<std::uint64_t>(c[0] - box_min_[0])
-                      : kOutside;
-  });
-  // Where the box is full enough (a block of fluid), every row spans it; else each row is cut
-  // to its occupied columns.
+  const std::size_t inside_box = ParallelReduce(
+      "grid_dense_keys", n, std::size_t{0},
+      [&](std::size_t i) {
+        const auto c = cell_of(x[i]);
+        bool inside = true;
+        for (int a = 0; a < 3; ++a) inside &= c[a] >= box_min_[a] && c[a] < box_min_[a] + box_cells_[a];
+        keys_[i] = inside ? static_cast<std::uint64_t>((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2]))
+                                    << 32 |
+                                static_cast<std::uint64_t>(c[0] - box_min_[0])
+                          : kOutside;
+        return std::size_t{inside};
+      },
+      [](std::size_t a, std::size_t b) { return a + b; });
+  // Where the box is full (a block of fluid: about a cell a particle or fewer), every row spans
+  // it; else each row is cut to its occupied columns. Every cell costs two passes a build: blood
+  // on an arm spans a box of 200,000 cells with its rows cut to 3,600.
   const std::size_t width = static_cast<std::size_t>(box_cells_[0]);
-  const bool full = width * rows <= kDenseSplit * 8 * n;
+  const bool full = width * rows <= 2 * inside_box;
   rows_full_ = full;
   row_lo_.assign(rows, full ? 0 : std::numeric_limits<std::int32_t>::max());
   row_hi_.assign(rows, full ? static_cast<std::int32_t>(width - 1) : -1);
