@@ -218,10 +218,21 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
     cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
   }
-  for (; k < m; ++k) {
-    const float dx = xi.x() - sx[k], dy = xi.y() - sy[k], dz = xi.z() - sz[k];
-    out[cnt] = order[k];
-    cnt += static_cast<std::uint32_t>((dx * dx + dy * dy + dz * dz < h2) & (order[k] != self));
+  if (k < m) {
+    // The last one to seven candidates, the lanes past them masked off (their loads too).
+    const __m256i lanes = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m - k)),
+                                             _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    const __m256 dx = _mm256_sub_ps(px, _mm256_maskload_ps(sx + k, lanes));
+    const __m256 dy = _mm256_sub_ps(py, _mm256_maskload_ps(sy + k, lanes));
+    const __m256 dz = _mm256_sub_ps(pz, _mm256_maskload_ps(sz + k, lanes));
+    const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+    const __m256i idx = _mm256_maskload_epi32(reinterpret_cast<const int*>(order + k), lanes);
+    const __m256 near = _mm256_and_ps(_mm256_cmp_ps(d2, radius2, _CMP_LT_OQ), _mm256_castsi256_ps(lanes));
+    const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, me), _mm256_set1_epi32(-1)));
+    const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
+    const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
+    cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
   }
   return cnt;
 }
