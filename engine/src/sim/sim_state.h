@@ -9,6 +9,7 @@
 #include <bleedsim/scene.h>
 #include <bleedsim/skin.h>
 
+#include <array>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -53,8 +54,9 @@ struct SimState {
   double pressure_seconds = 0.0;         // DFSPH density solve time (inside integrate), s
 
   // |x_i − x_j| of every pair (at most h) in the order of the grid's lists, particle i's from
-  // pair_offset[i]; valid in the step pair_length_step only. The pressure stage fills it (DFSPH
-  // always, the equations of state where want_pair_length) and the explicit viscosity reads it.
+  // pair_offset[i], and x_i − x_j itself in float by axis (pair_delta); valid in the step
+  // pair_length_step only. The pressure stage fills them (DFSPH always, the equations of state
+  // where want_pair_length); the explicit viscosity and the pair loops in AVX2 lanes read them.
   std::vector<std::size_t> pair_offset;
   // Surface tension's colour-field normals h·∇c of this step (at the positions before the move),
   // with the weight they gave the skin and walls: hardening takes them where its weight (1) is
@@ -63,18 +65,21 @@ struct SimState {
   double color_normals_weight = -1.0;
   long color_normals_step = -1;
   std::vector<float> pair_length;
+  std::array<std::vector<float>, 3> pair_delta;
   long pair_length_step = -1;
   bool want_pair_length = false;
 
   /// @brief Whether pair_length holds this step's lengths, in the order of its lists.
   bool PairLengthsCurrent() const { return pair_length_step == step && pair_offset.size() == ps.Size() + 1; }
-  /// @brief Sizes pair_offset (and pair_length) for this step's lists and marks them current.
+  /// @brief Sizes pair_offset, pair_length and pair_delta for this step's lists and marks them
+  /// current.
   void PreparePairLengths() {
     const std::size_t n = ps.Size();
     pair_offset.resize(n + 1);
     pair_offset[0] = 0;
     for (std::size_t i = 0; i < n; ++i) pair_offset[i + 1] = pair_offset[i] + grid.Neighbors(i).size();
     pair_length.resize(pair_offset[n]);
+    for (auto& axis : pair_delta) axis.resize(pair_offset[n]);
     pair_length_step = step;
   }
 

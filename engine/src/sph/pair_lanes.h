@@ -16,7 +16,7 @@
 namespace bleedsim::detail {
 
 /// @brief Whether a stage's pair loop may take the pairs eight at a time in AVX2 lanes on the
-/// pressure stage's pair lengths: they are this step's, no axis wraps (the lanes take no minimum
+/// pressure stage's pair lengths and offsets: they are this step's, no axis wraps (the lanes take no minimum
 /// image) and the CPU has AVX2.
 inline bool PairLanesUsable(const SimState& s) {
   return s.PairLengthsCurrent() && !s.grid.AnyPeriodic() && CpuHasAvx2() && s.ps.Size() > 0;
@@ -48,6 +48,24 @@ __attribute__((target("avx2"))) inline void LoadPairs(const Index* j, const floa
   }
   idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail_j));
   l = _mm256_load_ps(tail_len);
+}
+
+/// @brief As LoadPairs, with the pairs' offsets x_i − x_j by axis (SimState::pair_delta from the
+/// particle's first pair), padded with zeros.
+template <class Index>
+__attribute__((target("avx2"))) inline void LoadPairs(const Index* j, const float* len, const float* const* delta,
+                                                      std::size_t k, std::size_t m, __m256i& idx, __m256& l,
+                                                      __m256 (&r)[3]) {
+  LoadPairs(j, len, k, m, idx, l);
+  if (k + 8 <= m) {
+    for (int a = 0; a < 3; ++a) r[a] = _mm256_loadu_ps(delta[a] + k);
+    return;
+  }
+  alignas(32) float tail[3][8] = {};
+  for (std::size_t c = k; c < m; ++c) {
+    for (int a = 0; a < 3; ++a) tail[a][c - k] = delta[a][c];
+  }
+  for (int a = 0; a < 3; ++a) r[a] = _mm256_load_ps(tail[a]);
 }
 
 /// @brief The sum of the eight lanes.

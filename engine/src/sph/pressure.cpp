@@ -40,7 +40,10 @@ void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_ove
       const double r2 = r.squaredNorm();
       const double len = std::min(h, std::sqrt(r2));
       // The distance, for the explicit viscosity that follows.
-      if (lengths) s.pair_length[k++] = static_cast<float>(len);
+      if (lengths) {
+        for (int a = 0; a < 3; ++a) s.pair_delta[a][k] = static_cast<float>(r[a]);
+        s.pair_length[k++] = static_cast<float>(len);
+      }
       double pair = pi_rho2 + p_over_rho2[j];
       // Artificial viscosity of approaching pairs, Monaghan 1992 eq. (4.1), as in Becker &
       // Teschner 2007 eq. (10): it damps the acoustic noise that blood's small viscosity cannot.

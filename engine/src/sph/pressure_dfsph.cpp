@@ -42,14 +42,16 @@ struct FactorSums {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
 // first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
-// double and rounded, as in the scalar loop; the kernel sums are in float lanes. The pairs with
-// moving neighbours are written from out_j/out_g[out_count] on, which it advances; with
-// kAnyFrozen, a frozen neighbour's gradient goes to acc.still instead.
+// double and rounded, as in the scalar loop, and written with the lengths for the later pair loops;
+// the kernel sums are in float lanes. The pairs with moving neighbours are written from
+// out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen neighbour's gradient
+// goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
-    std::uint32_t* out_j, Eigen::Vector3f* out_g, std::size_t& out_count, float* out_len, FactorSums& acc) {
+    std::uint32_t* out_j, Eigen::Vector3f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
+    FactorSums& acc) {
   const std::size_t m8 = m & ~std::size_t{7};
   if (m8 == 0) return 0;
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
@@ -80,6 +82,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
     _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
+    for (int a = 0; a < 3; ++a) _mm256_storeu_ps(out_delta[a] + c, r[a]);
     _mm256_store_ps(gx, g0);
     _mm256_store_ps(gy, g1);
     _mm256_store_ps(gz, g2);
@@ -206,10 +209,12 @@ void PressureDfsph::Run(SimState& s) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
             // (Without scab, the kernel without the timers' gather.)
+            float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0,
+                                     s.pair_delta[2].data() + k0};
             auto kernel = [&](auto frozen) {
               return FactorPairsAvx2<decltype(frozen)::value>(
                   j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale, ps.timer.data(),
-                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0, acc);
+                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0, delta, acc);
             };
             c = any_frozen ? kernel(std::true_type{}) : kernel(std::false_type{});
           }
@@ -229,6 +234,7 @@ void PressureDfsph::Run(SimState& s) {
               }
             }
             s.pair_length[k0 + c] = len;
+            for (int axis = 0; axis < 3; ++axis) s.pair_delta[axis][k0 + c] = r[axis];
             if (any_frozen && s.IsFrozen(j[c])) {
               acc.still += g;
             } else {

@@ -32,7 +32,6 @@ double Cohesion(double r, double h, double c, double h6) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // What the force's pair loop needs of the particles and of the constants, in float.
 struct TensionInputs {
-  const double* x;       // positions, xyz
   const float* rho;      // densities
   const float* normals;  // colour normals, xyz
   const float* timer;    // hardening timers (frozen at threshold and above)
@@ -40,14 +39,13 @@ struct TensionInputs {
 };
 
 // The force's pair loop eight pairs at a time (open axes only: no minimum image), with the pairs'
-// lengths of this step; the last partial eight from a copy padded with empty pairs (length 0,
-// index 0). The terms are the portable loop's, in float lanes: the cohesion spline's two branches
-// blended, a frozen neighbour's curvature term masked off.
+// lengths and offsets of this step; the last partial eight from a copy padded with empty pairs
+// (length 0, index 0). The terms are the portable loop's, in float lanes: the cohesion spline's
+// two branches blended, a frozen neighbour's curvature term masked off.
 template <class Index>
 __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j, std::size_t m, const float* len,
-                                                                  const TensionInputs& in,
-                                                                  const Eigen::Vector3d& xi, float rho_i,
-                                                                  const Eigen::Vector3f& ni) {
+                                                                  const float* const* delta, const TensionInputs& in,
+                                                                  float rho_i, const Eigen::Vector3f& ni) {
   const __m256 zero = _mm256_setzero_ps();
   const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vh = _mm256_set1_ps(in.h), vc = _mm256_set1_ps(in.c), vh6 = _mm256_set1_ps(in.h6);
@@ -59,8 +57,8 @@ __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j,
   __m256 sum[3] = {zero, zero, zero};
   for (std::size_t k = 0; k < m; k += 8) {
     __m256i idx;
-    __m256 l;
-    LoadPairs(j, len, k, m, idx, l);
+    __m256 l, r[3];
+    LoadPairs(j, len, delta, k, m, idx, l, r);
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
     const __m256 valid = _mm256_cmp_ps(l, vtiny, _CMP_GT_OQ);
     // K_ij = 2ρ0 / max(ρ_i + ρ_j, ρ0)
@@ -77,11 +75,10 @@ __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j,
                                         _CMP_LT_OQ);
     const __m256 scale = _mm256_and_ps(valid, _mm256_mul_ps(vgamma, k_ij));
     for (int a = 0; a < 3; ++a) {
-      const __m256 r = Offsets(in.x, idx3, a, xi);
       const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
       const __m256 nj = _mm256_mask_i32gather_ps(zero, in.normals, ia, all_ps, 4);
       const __m256 curvature = _mm256_and_ps(moving, _mm256_sub_ps(vn[a], nj));
-      sum[a] = _mm256_add_ps(sum[a], _mm256_mul_ps(scale, _mm256_add_ps(_mm256_mul_ps(cohesion, r), curvature)));
+      sum[a] = _mm256_add_ps(sum[a], _mm256_mul_ps(scale, _mm256_add_ps(_mm256_mul_ps(cohesion, r[a]), curvature)));
     }
   }
   return -Eigen::Vector3f(HorizontalSum(sum[0]), HorizontalSum(sum[1]), HorizontalSum(sum[2]));
@@ -115,8 +112,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   const bool lengths = s.PairLengthsCurrent();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   const bool vector = vector_kernels_ && PairLanesUsable(s);
-  const TensionInputs in{n ? ps.x[0].data() : nullptr,
-                         ps.rho.data(),
+  const TensionInputs in{ps.rho.data(),
                          n ? normals_[0].data() : nullptr,
                          ps.timer.data(),
                          s.freeze_threshold,
@@ -137,8 +133,10 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
       std::size_t c = 0;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
       if (vector) {
-        const Eigen::Vector3f lanes =
-            TensionPairsAvx2(jj, nb.size(), len_of, in, ps.x[i], ps.rho[i], normals_[i]);
+        const std::size_t k0 = s.pair_offset[i];
+        const float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0,
+                                       s.pair_delta[2].data() + k0};
+        const Eigen::Vector3f lanes = TensionPairsAvx2(jj, nb.size(), len_of, delta, in, ps.rho[i], normals_[i]);
         acc = lanes.cast<double>();
         c = nb.size();
       }

@@ -29,7 +29,6 @@ constexpr double kExplicitStiffness = 0.01;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // What the preconditioner's pair loop reads of every particle, and its constants.
 struct PreconditionInputs {
-  const double* x;
   const float* rho;
   const float* mu;
   const float* timer;
@@ -38,13 +37,13 @@ struct PreconditionInputs {
 };
 
 // The preconditioner's pair loop eight pairs at a time (open axes only: no minimum image), with
-// the pairs' lengths of this step; the last partial eight from a copy padded with empty pairs
+// the pairs' lengths and offsets of this step; the last partial eight from a copy padded with empty pairs
 // (length 0, index 0). The portable loop's terms in float lanes: each pair's dt·c_ij, its block
 // c·x_ij·x_ijᵀ summed as six scalars into the frozen or the moving sums, and the moving pairs'
 // √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed.
 template <class Index>
 __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
-    const Index* j, std::size_t m, const float* len, const PreconditionInputs& in, const Eigen::Vector3d& xi,
+    const Index* j, std::size_t m, const float* len, const float* const* delta, const PreconditionInputs& in,
     float mu_i, float base, Eigen::Vector3f* pair, std::uint32_t* pair_j, std::array<double, 6>& frozen_sum,
     std::array<double, 6>& moving_sum) {
   const __m256 zero = _mm256_setzero_ps();
@@ -56,10 +55,8 @@ __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
   std::size_t packed = 0;
   for (std::size_t k = 0; k < m; k += 8) {
     __m256i idx;
-    __m256 l;
-    LoadPairs(j, len, k, m, idx, l);
-    const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
-    const __m256 r[3] = {Offsets(in.x, idx3, 0, xi), Offsets(in.x, idx3, 1, xi), Offsets(in.x, idx3, 2, xi)};
+    __m256 l, r[3];
+    LoadPairs(j, len, delta, k, m, idx, l, r);
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));
     // Within the support and apart (a padded lane has length 0).
@@ -208,8 +205,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   bool vector = false;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   vector = vector_kernels_ && PairLanesUsable(s);
-  const PreconditionInputs in{n ? ps.x[0].data() : nullptr,
-                              ps.rho.data(),
+  const PreconditionInputs in{ps.rho.data(),
                               ps.mu.data(),
                               ps.timer.data(),
                               slot_.data(),
@@ -240,7 +236,10 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
     if (vector) {
       nb.Visit([&](const auto* jj) {
-        k += PreconditionPairsAvx2(jj, nb.size(), len, in, ps.x[i], static_cast<float>(mu_i), static_cast<float>(base),
+        const std::size_t k0 = s.pair_offset[i];
+        const float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0,
+                                       s.pair_delta[2].data() + k0};
+        k += PreconditionPairsAvx2(jj, nb.size(), len, delta, in, static_cast<float>(mu_i), static_cast<float>(base),
                                    pair_.data() + k, pair_j_.data() + k, frozen_sum, moving_sum);
       });
     }
