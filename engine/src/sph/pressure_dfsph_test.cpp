@@ -1,5 +1,5 @@
 // The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force, the
-// implicit viscosity's preconditioner, the CFL pass), on a jittered, moving block of water beside
+// implicit viscosity's preconditioner and iterations, the CFL pass), on a jittered, moving block of water beside
 // two walls.
 #include "sph/stages.h"
 
@@ -104,7 +104,7 @@ TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
   }
 }
 
-TEST(ViscosityWeiler2018, VectorPreconditionerLoopMatchesThePortableLoop) {
+TEST(ViscosityWeiler2018, VectorPairLoopsMatchThePortableLoops) {
   for (const bool scab : {false, true}) {
     SCOPED_TRACE(scab ? "with scab" : "without scab");
     Block vector(scab), portable(scab);
@@ -128,8 +128,9 @@ TEST(ViscosityWeiler2018, VectorPreconditionerLoopMatchesThePortableLoop) {
       change = std::max(change, (portable.s.ps.v[i] - before[i]).norm());
       err = std::max(err, (vector.s.ps.v[i] - portable.s.ps.v[i]).norm());
     }
-    // The solve changes the velocities by much (the blood is stiff), and both loops' systems give
-    // the same velocities within float rounding (7·10⁻⁸ of the largest here).
+    // The solve changes the velocities by much (the blood is stiff), and the vector loops (the
+    // preconditioner's and the iterations') give the same velocities within float rounding (7·10⁻⁸
+    // of the largest here).
     EXPECT_GT(change, 0.3 * largest);
     EXPECT_LT(err, 1e-6 * largest);
   }

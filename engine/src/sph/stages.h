@@ -101,8 +101,9 @@ class ViscosityWeiler2018 final : public Stage {
   /// @brief Replaces ps.v (the velocity with every other force applied) by the solution of
   /// (I + dt·L) v = v*.
   void Solve(SimState& s, double dt);
-  /// @brief Whether the preconditioner's pair loop may run eight pairs at a time in AVX2 lanes
-  /// (where the CPU has it; on by default). Tests compare it with the portable loop.
+  /// @brief Whether the preconditioner's pair loop may run eight pairs at a time in AVX2 lanes,
+  /// and the iterations' a pair a register (where the CPU has it; on by default). Tests compare
+  /// them with the portable loops.
   void SetVectorKernels(bool on) { vector_kernels_ = on; }
 
  private:
@@ -120,7 +121,8 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
   std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: none)
   std::vector<std::size_t> offset_;         // per unknown, its first pair
-  std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij
+  std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij (and one of slack: see Solve)
+  std::vector<double> padded_;              // the vector the iterations apply to, four a row
   std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown
   bool vector_kernels_ = true;
 };

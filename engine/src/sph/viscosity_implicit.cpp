@@ -97,6 +97,32 @@ __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
   }
   return packed;
 }
+
+// One pair's term of the iterations, e(e·(x_i − x_j)), in double lanes: x, y, z and the padding's 0.
+__attribute__((target("avx2"))) inline __m256d ApplyTermAvx2(const Eigen::Vector3f& e, __m256d xi, const double* xj) {
+  // Four floats from e on, the fourth (the next pair's, or the slack: any bits) set to 0.
+  const __m256d ek = _mm256_blend_pd(_mm256_cvtps_pd(_mm_loadu_ps(e.data())), _mm256_setzero_pd(), 0b1000);
+  const __m256d t = _mm256_mul_pd(ek, _mm256_sub_pd(xi, _mm256_loadu_pd(xj)));
+  const __m256d halves = _mm256_add_pd(t, _mm256_permute_pd(t, 0b0101));  // x + y twice, z + 0 twice
+  return _mm256_mul_pd(ek, _mm256_add_pd(halves, _mm256_permute2f128_pd(halves, halves, 1)));
+}
+
+// The iterations' pair sum Σ e(e·(x_i − x_j)) over `count` pairs, a pair a register, from the
+// vector padded four doubles a row; the even and the odd pairs in two sums.
+__attribute__((target("avx2"))) Vector3d ApplyPairsAvx2(const Eigen::Vector3f* e, const std::uint32_t* j,
+                                                        std::size_t count, const double* padded, std::size_t self) {
+  const __m256d xi = _mm256_loadu_pd(padded + 4 * self);
+  __m256d even = _mm256_setzero_pd(), odd = _mm256_setzero_pd();
+  std::size_t k = 0;
+  for (; k + 1 < count; k += 2) {
+    even = _mm256_add_pd(even, ApplyTermAvx2(e[k], xi, padded + 4 * std::size_t{j[k]}));
+    odd = _mm256_add_pd(odd, ApplyTermAvx2(e[k + 1], xi, padded + 4 * std::size_t{j[k + 1]}));
+  }
+  if (k < count) even = _mm256_add_pd(even, ApplyTermAvx2(e[k], xi, padded + 4 * std::size_t{j[k]}));
+  alignas(32) double out[4];
+  _mm256_store_pd(out, _mm256_add_pd(even, odd));
+  return {out[0], out[1], out[2]};
+}
 #endif
 
 }  // namespace
@@ -185,7 +211,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   offset_.resize(m + 1);
   offset_[0] = 0;
   for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(s.MovingAt(a)).size();
-  pair_.resize(offset_[m]);
+  pair_.resize(offset_[m] + 1);  // the vector loop reads a float past a particle's last pair
   pair_j_.resize(offset_[m]);
   // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction. A
   // frozen neighbour (at rest) adds to the diagonal block alone: its pairs (about half of them
@@ -273,12 +299,35 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     diagonal_[a] = diagonal;
     precond_[a] = (matrix(moving_sum) + diagonal).inverse().cast<float>();
   });
-  // y = (I + dt·L) x on the unknowns, and x·y with it.
+  // With AVX2 the iterations read the vector they apply to from a copy padded to four doubles a
+  // row, which the passes that write it fill.
+  bool vector_apply = false;
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  vector_apply = vector_kernels_ && CpuHasAvx2();
+#endif
+  padded_.resize(vector_apply ? 4 * m : 0);
+  auto pad = [&](std::size_t a, const Vector3d& v) {
+    if (!vector_apply) return;
+    double* row = padded_.data() + 4 * a;
+    row[0] = v.x();
+    row[1] = v.y();
+    row[2] = v.z();
+    row[3] = 0.0;
+  };
+  // y = (I + dt·L) x on the unknowns, and x·y with it (x padded where the vector loop reads it).
   auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
     return ParallelReduce(
         "viscosity_apply", m, 0.0,
         [&](std::size_t a) {
           Vector3d sum = diagonal_[a] * x[a];
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+          if (vector_apply) {
+            sum += ApplyPairsAvx2(pair_.data() + offset_[a], pair_j_.data() + offset_[a], end_[a] - offset_[a],
+                                  padded_.data(), a);
+            y[a] = sum;
+            return x[a].dot(sum);
+          }
+#endif
           for (std::size_t k = offset_[a]; k < end_[a]; ++k) {
             const Vector3d e = pair_[k].cast<double>();
             sum += e * e.dot(x[a] - x[pair_j_[k]]);
@@ -302,6 +351,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     // With the last step's viscous acceleration, which varies little from step to step (a
     // third fewer iterations in the default scene than from v* alone).
     x_[a] = b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>();
+    pad(a, x_[a]);
   });
   apply(x_, q_);
   struct Dots {
@@ -314,6 +364,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         r_[a] = b_[a] - q_[a];
         z_[a] = precond_[a].cast<double>() * r_[a];
         p_[a] = z_[a];
+        pad(a, p_[a]);
         return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), b_[a].squaredNorm()};
       },
       add);
@@ -334,7 +385,10 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         add);
     const double beta = d.rz / rz;
     rz = d.rz;
-    ParallelFor("viscosity_direction", m, [&](std::size_t a) { p_[a] = z_[a] + beta * p_[a]; });
+    ParallelFor("viscosity_direction", m, [&](std::size_t a) {
+      p_[a] = z_[a] + beta * p_[a];
+      pad(a, p_[a]);
+    });
     residual = std::sqrt(d.rr);
     ++iterations;
   }
