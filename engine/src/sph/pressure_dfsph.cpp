@@ -50,7 +50,7 @@ template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
-    std::uint32_t* out_j, Eigen::Vector3f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
+    std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
     FactorSums& acc) {
   const std::size_t m8 = m & ~std::size_t{7};
   if (m8 == 0) return 0;
@@ -67,10 +67,11 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   for (std::size_t c = 0; c < m8; c += 8) {
     const __m256i idx = LoadIndices(j + c);
     const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
+    const __m256i idx4 = _mm256_slli_epi32(idx, 2);  // the velocities are four floats a row
     __m256 r[3], vj[3];
     for (int a = 0; a < 3; ++a) {
       r[a] = Offsets(x, idx3, a, xi);
-      vj[a] = _mm256_mask_i32gather_ps(zero, vf, _mm256_add_epi32(idx3, _mm256_set1_epi32(a)), all_ps, 4);
+      vj[a] = _mm256_mask_i32gather_ps(zero, vf, _mm256_add_epi32(idx4, _mm256_set1_epi32(a)), all_ps, 4);
     }
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));
@@ -96,12 +97,12 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
       const int frozen_bits = _mm256_movemask_ps(frozen);
       for (int l = 0; l < 8; ++l) {
         out_j[out_count] = jj[l];
-        out_g[out_count] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+        out_g[out_count] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
         out_count += (frozen_bits >> l & 1) ^ 1;
       }
     } else {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), idx);
-      for (int l = 0; l < 8; ++l) out_g[out_count + l] = Eigen::Vector3f(gx[l], gy[l], gz[l]);
+      for (int l = 0; l < 8; ++l) out_g[out_count + l] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
       out_count += 8;
     }
     sgx = _mm256_add_ps(sgx, g0);
@@ -128,12 +129,12 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
 
 float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
-  const Eigen::Vector3f vi = vf_[i];
-  float rate = vi.dot(boundary_grad_[i]);
+  const Eigen::Vector4f vi = vf_[i];
+  Eigen::Vector4f sum = Eigen::Vector4f::Zero();
   for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
-    rate += (vi - vf_[pair_j_[k]]).dot(pair_grad_[k]);
+    sum += (vi - vf_[pair_j_[k]]).cwiseProduct(pair_grad_[k]);
   }
-  return rate;
+  return vi.head<3>().dot(boundary_grad_[i]) + sum.sum();
 }
 
 void PressureDfsph::Correct(SimState& s, double dt) {
@@ -141,22 +142,22 @@ void PressureDfsph::Correct(SimState& s, double dt) {
   ParallelFor("dfsph_correct", s.MovingCount(), [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
     const float ki = k_[i];
-    Eigen::Vector3f dv = ki * boundary_grad_[i];
+    Eigen::Vector4f dv = Eigen::Vector4f::Zero();
     for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
       dv += (ki + k_[pair_j_[k]]) * pair_grad_[k];
     }
-    ps.v[i] -= dt * dv.cast<double>();
-    vf_[i] = ps.v[i].cast<float>();
+    ps.v[i] -= dt * (ki * boundary_grad_[i] + dv.head<3>()).cast<double>();
+    vf_[i] << ps.v[i].cast<float>(), 0.0f;
   });
 }
 
 void PressureDfsph::CopyVelocities(const SimState& s) {
   // Scab is at rest (the neighbours stage zeroes its velocity).
-  if (s.MovingCount() < s.ps.Size()) vf_.assign(s.ps.Size(), Eigen::Vector3f::Zero());
+  if (s.MovingCount() < s.ps.Size()) vf_.assign(s.ps.Size(), Eigen::Vector4f::Zero());
   else vf_.resize(s.ps.Size());
   ParallelFor("dfsph_copy", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    vf_[i] = s.ps.v[i].cast<float>();
+    vf_[i] << s.ps.v[i].cast<float>(), 0.0f;
   });
 }
 
@@ -197,7 +198,7 @@ void PressureDfsph::Run(SimState& s) {
         });
         boundary_grad_[i] = boundary.cast<float>();
         // In single precision, as stored: m∇W = m·(−45/(πh⁶))(h − |r|)² r/|r|.
-        const Eigen::Vector3f vi = vf_[i];
+        const Eigen::Vector3f vi = vf_[i].head<3>();
         const std::size_t k0 = s.pair_offset[i];
         std::size_t kept = 0;  // the moving neighbours' pairs, from k0
         FactorSums acc;
@@ -239,11 +240,11 @@ void PressureDfsph::Run(SimState& s) {
               acc.still += g;
             } else {
               pair_j_[k0 + kept] = j[c];
-              pair_grad_[k0 + kept++] = g;
+              pair_grad_[k0 + kept++] = Eigen::Vector4f(g.x(), g.y(), g.z(), 0.0f);
             }
             acc.grad += g;
             acc.squares += g.squaredNorm();
-            acc.rate += (vi - vf_[j[c]]).dot(g);
+            acc.rate += (vi - vf_[j[c]].template head<3>()).dot(g);
           }
         });
         // Scab is at rest and its K is 0: in the solvers' iterations a frozen neighbour's pair acts

@@ -77,10 +77,12 @@ class PressureDfsph final : public Stage {
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_;  // the walls' gradient sum, frozen neighbours' with it
-  std::vector<Eigen::Vector3f> vf_;
+  // The velocities and the pairs' gradients four floats a row (the fourth 0): the solvers' pair
+  // loops then take each pair in one SIMD register (Eigen's packets) instead of three lanes.
+  std::vector<Eigen::Vector4f> vf_;
   std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]: the moving neighbours
   std::vector<std::size_t> pair_end_;        // per particle, the end of its moving neighbours' pairs
-  std::vector<Eigen::Vector3f> pair_grad_;  // m∇W_ij, to pair_end_[i]
+  std::vector<Eigen::Vector4f> pair_grad_;  // m∇W_ij, to pair_end_[i]
 };
 
 /// @brief Explicit viscosity of [UOF] eq. (4) with per-particle μ, symmetrised.
