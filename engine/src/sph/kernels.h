@@ -54,6 +54,8 @@ class KernelsMueller2003 {
   }
   /// @brief The spiky gradient's constant −45/(πh⁶), for loops that evaluate it in float.
   double SpikyGradConstant() const { return spiky_grad_; }
+  /// @brief 315/(64πh⁹): W_poly6 = this·(h² − r²)³.
+  double Poly6Constant() const { return poly6_; }
   /// @brief Viscosity kernel Laplacian, eq. (22) in [MCG03]: 45/(πh⁶)(h − r).
   double ViscLaplacian(double r2) const {
     if (r2 >= h2_) return 0.0;

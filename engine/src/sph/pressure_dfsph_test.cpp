@@ -1,6 +1,7 @@
 // The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force, the
 // implicit viscosity's preconditioner and iterations, the CFL pass), on a jittered, moving block of water beside
 // two walls.
+#include "sph/color_field.h"
 #include "sph/stages.h"
 
 #include <bleedsim/scene.h>
@@ -76,6 +77,26 @@ TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
     while (vector.s.IsFrozen(mid)) ++mid;
     EXPECT_NEAR(vector.s.ps.rho[mid], 1000.0, 30.0);
   }
+}
+
+TEST(ColorGradient, FromThePressureStagesOffsetsAsFromThePositions) {
+  // The colour gradient (surface tension's normals, hardening's layers) summed in float on the
+  // pair offsets the pressure stage keeps, against the double sum on the positions.
+  Block b(true);
+  PressureDfsph(0.0005, 100).Run(b.s);
+  ASSERT_TRUE(b.s.PairLengthsCurrent());
+  std::vector<Eigen::Vector3d> stored;
+  for (std::size_t k = 0; k < b.s.MovingCount(); ++k) stored.push_back(ColorGradient(b.s, b.s.MovingAt(k), 0.5));
+  b.s.pair_length_step = -1;  // not this step's: the positions
+  double largest = 0, err = 0;
+  for (std::size_t k = 0; k < b.s.MovingCount(); ++k) {
+    const Eigen::Vector3d want = ColorGradient(b.s, b.s.MovingAt(k), 0.5);
+    largest = std::max(largest, want.norm());
+    err = std::max(err, (stored[k] - want).norm());
+  }
+  // On the block's faces the gradient is about 1/h (10/m); float rounding is far below that.
+  EXPECT_GT(largest, 5.0);
+  EXPECT_LT(err, 1e-5 * largest);
 }
 
 TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
