@@ -357,6 +357,7 @@ void NeighborSearch::Run(SimState& s) {
   // once they have run on these lists (a restored state's step number is no proof).
   s.color_normals_step = -1;
   s.pair_length_step = -1;
+  s.pair_delta_step = -1;
   s.grid.Build(s.ps.x, frozen_);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();

@@ -54,9 +54,11 @@ struct SimState {
   double pressure_seconds = 0.0;         // DFSPH density solve time (inside integrate), s
 
   // |x_i − x_j| of every pair (at most h) in the order of the grid's lists, particle i's from
-  // pair_offset[i], and x_i − x_j itself in float by axis (pair_delta); valid in the step
-  // pair_length_step only. The pressure stage fills them (DFSPH always, the equations of state
-  // where want_pair_length); the explicit viscosity and the pair loops in AVX2 lanes read them.
+  // pair_offset[i], valid in the step pair_length_step only, and x_i − x_j itself in float by
+  // axis (pair_delta), valid in the step pair_delta_step only. The pressure stage fills them
+  // (the lengths: DFSPH always, the equations of state where want_pair_length; the offsets where
+  // want_pair_delta too); the explicit viscosity reads the lengths, surface tension, the colour
+  // gradient and the implicit viscosity's AVX2 loops the offsets.
   std::vector<std::size_t> pair_offset;
   // Surface tension's colour-field normals h·∇c of this step (at the positions before the move),
   // with the weight they gave the skin and walls: hardening takes them where its weight (1) is
@@ -67,10 +69,14 @@ struct SimState {
   std::vector<float> pair_length;
   std::array<std::vector<float>, 3> pair_delta;
   long pair_length_step = -1;
+  long pair_delta_step = -1;
   bool want_pair_length = false;
+  bool want_pair_delta = true;  // a simulation turns it off where no stage reads them
 
   /// @brief Whether pair_length holds this step's lengths, in the order of its lists.
   bool PairLengthsCurrent() const { return pair_length_step == step && pair_offset.size() == ps.Size() + 1; }
+  /// @brief Whether pair_delta holds this step's offsets, in the order of its lists.
+  bool PairDeltasCurrent() const { return pair_delta_step == step && PairLengthsCurrent(); }
   /// @brief Sizes pair_offset, pair_length and pair_delta for this step's lists and marks them
   /// current.
   void PreparePairLengths() {
@@ -79,8 +85,9 @@ struct SimState {
     pair_offset[0] = 0;
     for (std::size_t i = 0; i < n; ++i) pair_offset[i + 1] = pair_offset[i] + grid.Neighbors(i).size();
     pair_length.resize(pair_offset[n]);
-    for (auto& axis : pair_delta) axis.resize(pair_offset[n]);
+    for (auto& axis : pair_delta) axis.resize(want_pair_delta ? pair_offset[n] : 0);
     pair_length_step = step;
+    pair_delta_step = want_pair_delta ? step : -1;  // (the pressure stage fills them in this step)
   }
 
   std::size_t emitted = 0;

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <string>
 
 namespace bleedsim {
 
@@ -203,9 +204,17 @@ void Simulation::AssembleStages() {
   }
   impl_->stage_seconds.assign(stages_.size(), 0.0);
   s.want_pair_length = false;
+  // The pairs' offsets for surface tension, hardening's colour gradient and the implicit
+  // viscosity's preconditioner: where none of them runs (a dam break), they are not written.
+  s.want_pair_delta = false;
+  for (const auto& stage : stages_) {
+    const std::string name = stage->Name();
+    s.want_pair_delta = s.want_pair_delta || name == "surface_tension" || name == "hardening";
+  }
   if (impl_->viscosity_index >= 0) {
     if (auto* implicit = dynamic_cast<detail::ViscosityWeiler2018*>(stages_[impl_->viscosity_index].get())) {
       impl_->integrate->SetImplicitViscosity(implicit);
+      s.want_pair_delta = true;
     } else {
       s.want_pair_length = true;  // the explicit viscosity reads the pressure stage's distances
     }

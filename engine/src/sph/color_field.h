@@ -17,7 +17,7 @@ inline Eigen::Vector3d ColorGradient(const SimState& s, std::size_t i, double bo
   const auto& ps = s.ps;
   Eigen::Vector3d grad = Eigen::Vector3d::Zero();
   const float rho_min = static_cast<float>(0.5 * s.rho0);
-  if (s.PairLengthsCurrent()) {
+  if (s.PairDeltasCurrent()) {
     // Σ (m/ρ_j)(h² − r²)² r, times ∇W_poly6's constant −6·315/(64πh⁹) once.
     const std::size_t k0 = s.pair_offset[i];
     const float* dx = s.pair_delta[0].data() + k0;

@@ -19,7 +19,7 @@ namespace bleedsim::detail {
 /// pressure stage's pair lengths and offsets: they are this step's, no axis wraps (the lanes take no minimum
 /// image) and the CPU has AVX2.
 inline bool PairLanesUsable(const SimState& s) {
-  return s.PairLengthsCurrent() && !s.grid.AnyPeriodic() && CpuHasAvx2() && s.ps.Size() > 0;
+  return s.PairDeltasCurrent() && !s.grid.AnyPeriodic() && CpuHasAvx2() && s.ps.Size() > 0;
 }
 
 /// @brief Eight neighbour indices from a list of either width, as 32-bit lanes.

@@ -27,7 +27,7 @@ void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_ove
   });
   const double av = alpha * s.sound_speed * s.spacing;
   const double eps2 = 0.01 * s.spacing * s.spacing;
-  const bool lengths = s.want_pair_length;
+  const bool lengths = s.want_pair_length, deltas = lengths && s.want_pair_delta;
   if (lengths) s.PreparePairLengths();
   const double h = s.h, spiky = s.kernels.SpikyGradConstant();
   ParallelFor("pressure_force", n, [&](std::size_t i) {
@@ -41,7 +41,9 @@ void PressureForce(SimState& s, Eos eos, double alpha, std::vector<float>& p_ove
       const double len = std::min(h, std::sqrt(r2));
       // The distance, for the explicit viscosity that follows.
       if (lengths) {
-        for (int a = 0; a < 3; ++a) s.pair_delta[a][k] = static_cast<float>(r[a]);
+        if (deltas) {
+          for (int a = 0; a < 3; ++a) s.pair_delta[a][k] = static_cast<float>(r[a]);
+        }
         s.pair_length[k++] = static_cast<float>(len);
       }
       double pair = pi_rho2 + p_over_rho2[j];

@@ -42,7 +42,7 @@ struct FactorSums {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
 // first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
-// double and rounded, as in the scalar loop, and written with the lengths for the later pair loops;
+// double and rounded, as in the scalar loop, and written with the lengths where out_delta is given;
 // the kernel sums are in float lanes. The pairs with moving neighbours are written from
 // out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen neighbour's gradient
 // goes to acc.still instead.
@@ -83,7 +83,9 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
     _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
-    for (int a = 0; a < 3; ++a) _mm256_storeu_ps(out_delta[a] + c, r[a]);
+    if (out_delta) {
+      for (int a = 0; a < 3; ++a) _mm256_storeu_ps(out_delta[a] + c, r[a]);
+    }
     _mm256_store_ps(gx, g0);
     _mm256_store_ps(gy, g1);
     _mm256_store_ps(gz, g2);
@@ -167,6 +169,7 @@ void PressureDfsph::Run(SimState& s) {
   // Each pair's m∇W_ij once a step (the solvers' iterations reuse it), the factors, and with them
   // the density rates that start the divergence-free solve.
   s.PreparePairLengths();
+  const bool deltas = s.want_pair_delta;  // the pairs' offsets, where a later stage reads them
   pair_j_.resize(s.pair_offset[n]);
   pair_grad_.resize(s.pair_offset[n]);
   denominator_.resize(n);
@@ -210,12 +213,14 @@ void PressureDfsph::Run(SimState& s) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector) {
             // (Without scab, the kernel without the timers' gather.)
-            float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0,
-                                     s.pair_delta[2].data() + k0};
+            float* const delta[3] = {deltas ? s.pair_delta[0].data() + k0 : nullptr,
+                                     deltas ? s.pair_delta[1].data() + k0 : nullptr,
+                                     deltas ? s.pair_delta[2].data() + k0 : nullptr};
             auto kernel = [&](auto frozen) {
               return FactorPairsAvx2<decltype(frozen)::value>(
                   j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale, ps.timer.data(),
-                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0, delta, acc);
+                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0,
+                  deltas ? delta : nullptr, acc);
             };
             c = any_frozen ? kernel(std::true_type{}) : kernel(std::false_type{});
           }
@@ -235,7 +240,9 @@ void PressureDfsph::Run(SimState& s) {
               }
             }
             s.pair_length[k0 + c] = len;
-            for (int axis = 0; axis < 3; ++axis) s.pair_delta[axis][k0 + c] = r[axis];
+            if (deltas) {
+              for (int axis = 0; axis < 3; ++axis) s.pair_delta[axis][k0 + c] = r[axis];
+            }
             if (any_frozen && s.IsFrozen(j[c])) {
               acc.still += g;
             } else {
