@@ -411,9 +411,9 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
         return std::size_t{inside};
       },
       [](std::size_t a, std::size_t b) { return a + b; });
-  // Where the box is full (a block of fluid: about a cell a particle or fewer), every row spans
-  // it; else each row is cut to its occupied columns. Every cell costs two passes a build: blood
-  // on an arm spans a box of 200,000 cells with its rows cut to 3,600.
+  // Where the box is full (a block of fluid: at most two of its columns, kDenseSplit to a cell, a
+  // particle), every row spans it; else each row is cut to its occupied columns. Every column
+  // costs two passes a build: blood on an arm spans a box of 200,000 with its rows cut to 3,600.
   const std::size_t width = static_cast<std::size_t>(box_cells_[0]);
   const bool full = width * rows <= 2 * inside_box;
   rows_full_ = full;

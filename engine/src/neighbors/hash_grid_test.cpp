@@ -50,6 +50,38 @@ TEST(HashGrid, MatchesBruteForceOnOpenAxes) {
   }
 }
 
+TEST(HashGrid, TheVectorFilterGivesThePortableListsInTheirOrder) {
+  // The same points through the AVX2 filter (its masked last step for a range's last one to seven
+  // candidates) and the portable one: a block (its box held whole) and a film with drops below
+  // (its rows cut), the lists the same element by element.
+  const double h = 0.002;
+  const Vec3 lo(-0.2, -0.2, -0.2), hi(0.2, 0.2, 0.2);
+  auto film = RandomPoints(1500, Vec3(0, 0, 0), Vec3(0.04, 0.002, 0.02), 7);
+  const auto drops = RandomPoints(200, Vec3(0, -0.1, 0), Vec3(0.04, -0.03, 0.02), 8);
+  film.insert(film.end(), drops.begin(), drops.end());
+  const std::vector<std::vector<Eigen::Vector3d>> sets = {RandomPoints(3000, Vec3(0, 0, 0), Vec3(0.02, 0.015, 0.01), 3),
+                                                          film};
+  const HashGrid::Path want[] = {HashGrid::Path::kDense, HashGrid::Path::kDenseRows};
+  for (std::size_t k = 0; k < sets.size(); ++k) {
+    const auto& x = sets[k];
+    HashGrid vector(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+    HashGrid portable(lo, hi, {AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen}, h);
+    portable.SetVectorFilter(false);
+    vector.Build(x);
+    portable.Build(x);
+    EXPECT_EQ(vector.LastPath(), want[k]);
+    EXPECT_EQ(portable.LastPath(), want[k]);
+    std::size_t pairs = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const auto a = vector.Neighbors(i), b = portable.Neighbors(i);
+      ASSERT_EQ(a.size(), b.size()) << "particle " << i;
+      ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin())) << "particle " << i;
+      pairs += a.size();
+    }
+    EXPECT_GT(pairs, 10 * x.size());
+  }
+}
+
 TEST(HashGrid, SparseParticlesInAHugeDomainMatchBruteForce) {
   // Two clusters at opposite corners of a metre cube: the box of cells between them is too big
   // to hold densely, so the search goes through the hash table.

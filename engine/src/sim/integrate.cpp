@@ -266,6 +266,9 @@ void Integrate::Run(SimState& s) {
     });
   }
 
+  // The pairs' offsets were the positions' before the move: the stages after it (hardening's
+  // colour gradient) take the positions.
+  s.pair_delta_step = -1;
   leaving_.assign(n, 0);
   // Creeping blood (most of the film on the skin) moves under a hundredth of a spacing a step:
   // its distance to the skin follows its move along the skin's normal, and the skin is asked

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <random>
+#include <string>
 
 namespace bleedsim::detail {
 namespace {
@@ -97,6 +98,36 @@ TEST(ColorGradient, FromThePressureStagesOffsetsAsFromThePositions) {
   // On the block's faces the gradient is about 1/h (10/m); float rounding is far below that.
   EXPECT_GT(largest, 5.0);
   EXPECT_LT(err, 1e-5 * largest);
+}
+
+TEST(PairOffsets, BothPressureStagesKeepThemWhereWanted) {
+  // DFSPH's factor pass and the equation of state's force pass (where the explicit viscosity wants
+  // the lengths) keep each pair's x_i − x_j, rounded to float, in the order of the lists; where no
+  // stage reads them they are not this step's.
+  for (const bool dfsph : {true, false}) {
+    for (const bool wanted : {true, false}) {
+      SCOPED_TRACE(std::string(dfsph ? "dfsph" : "tait") + (wanted ? ", wanted" : ", not wanted"));
+      Block b(true);
+      b.s.want_pair_length = !dfsph;
+      b.s.want_pair_delta = wanted;
+      if (dfsph) PressureDfsph(0.0005, 100).Run(b.s);
+      else PressureTait(1e5).Run(b.s);
+      ASSERT_TRUE(b.s.PairLengthsCurrent());
+      ASSERT_EQ(b.s.PairDeltasCurrent(), wanted);
+      if (!wanted) continue;
+      std::size_t checked = 0;
+      for (std::size_t i = 0; i < b.s.ps.Size(); ++i) {
+        std::size_t k = b.s.pair_offset[i];
+        for (const std::uint32_t j : b.s.grid.Neighbors(i)) {
+          const Eigen::Vector3f want = b.s.grid.Delta(b.s.ps.x[i], b.s.ps.x[j]).cast<float>();
+          for (int a = 0; a < 3; ++a) ASSERT_EQ(b.s.pair_delta[a][k], want[a]) << i << " " << j;
+          ++k;
+          ++checked;
+        }
+      }
+      EXPECT_GT(checked, 10 * b.s.MovingCount());
+    }
+  }
 }
 
 TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {

@@ -212,6 +212,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   offset_[0] = 0;
   for (std::size_t a = 0; a < m; ++a) offset_[a + 1] = offset_[a] + s.grid.Neighbors(s.MovingAt(a)).size();
   pair_.resize(offset_[m] + 1);  // the vector loop reads a float past a particle's last pair
+  pair_[offset_[m]].setZero();
   pair_j_.resize(offset_[m]);
   // Block-Jacobi: the inverse of each particle's 3×3 diagonal block; the wall's friction. A
   // frozen neighbour (at rest) adds to the diagonal block alone: its pairs (about half of them
