@@ -36,8 +36,8 @@ struct SkinSample {
 };
 
 /// @brief What Skin::Query() looked up in the field for the voxel around a point: the closest
-/// triangles its eight corners store where they are in the band. A caller that keeps one per particle
-/// lets the next query in the same voxel skip the field; the answer is the same.
+/// triangles its eight corners store where they are in the band. A caller that keeps one per
+/// particle lets the next query in the same voxel skip the field; the answer is the same.
 struct SkinVoxelMemo {
   std::array<int, 3> voxel{std::numeric_limits<int>::min(), 0, 0};  ///< none yet
   std::uint8_t in_band = 0;              ///< bit c: corner c is in the band

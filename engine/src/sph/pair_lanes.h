@@ -16,8 +16,8 @@
 namespace bleedsim::detail {
 
 /// @brief Whether a stage's pair loop may take the pairs eight at a time in AVX2 lanes on the
-/// pressure stage's pair lengths and offsets: they are this step's, no axis wraps (the lanes take no minimum
-/// image) and the CPU has AVX2.
+/// pressure stage's pair lengths and offsets: they are this step's, no axis wraps (the lanes take
+/// no minimum image) and the CPU has AVX2.
 inline bool PairLanesUsable(const SimState& s) {
   return s.PairDeltasCurrent() && !s.grid.AnyPeriodic() && CpuHasAvx2() && s.ps.Size() > 0;
 }

@@ -1,6 +1,6 @@
 // The AVX2 pair loops against the portable ones (DFSPH's factor pass, surface tension's force, the
-// implicit viscosity's preconditioner and iterations, the CFL pass), on a jittered, moving block of water beside
-// two walls.
+// implicit viscosity's preconditioner and iterations, the CFL pass), on a jittered, moving block of
+// water beside two walls; and the pairs' offsets and the colour gradient taken on them.
 #include "sph/color_field.h"
 #include "sph/stages.h"
 

@@ -37,8 +37,8 @@ struct PreconditionInputs {
 };
 
 // The preconditioner's pair loop eight pairs at a time (open axes only: no minimum image), with
-// the pairs' lengths and offsets of this step; the last partial eight from a copy padded with empty pairs
-// (length 0, index 0). The portable loop's terms in float lanes: each pair's dt·c_ij, its block
+// the pairs' lengths and offsets of this step; the last partial eight from a copy padded with
+// empty pairs (length 0, index 0). The portable loop's terms in float lanes: each pair's dt·c_ij, its block
 // c·x_ij·x_ijᵀ summed as six scalars into the frozen or the moving sums, and the moving pairs'
 // √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed.
 template <class Index>
