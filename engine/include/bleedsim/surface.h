@@ -41,11 +41,12 @@ struct SurfaceOptions {
 /// @brief φ and hardening of the bricks of one extraction, kept for the next: a brick whose
 /// particles within reach are the same, bit for bit (scab that has stopped), is not evaluated
 /// again; where moving blood reaches still particles (blood running over scab), the still ones'
-/// share of the brick's sums is kept and only the moving blood is added anew. On a skin it also
-/// keeps the skin's clip of each point, asked once, and the marching's buffers (about 12 KB a
-/// brick), so that each frame does not allocate them afresh. Holds about 18 KB a brick (21 KB on
-/// a skin), and 15 KB more for a brick that both still and moving particles reach now; one per
-/// stream of frames, used by one extraction at a time.
+/// share of the brick's sums is kept and only the moving blood is added anew. A brick whose field
+/// and whose neighbours' above are unchanged keeps its vertices and triangles too (the marching's
+/// work). On a skin it also keeps the skin's clip of each point, asked once, and the marching's
+/// buffers (about 14 KB a brick), so that each frame does not allocate them afresh. Holds about
+/// 20 KB a brick (23 KB on a skin), and 15 KB more for a brick that both still and moving
+/// particles reach now; one per stream of frames, used by one extraction at a time.
 class SurfaceFieldCache {
  public:
   SurfaceFieldCache();
@@ -57,6 +58,9 @@ class SurfaceFieldCache {
   /// @brief Bricks of the last extraction that took their still particles' share from the one
   /// before and splatted only their moving ones.
   std::size_t ReusedStill() const;
+  /// @brief Bricks of the last extraction whose vertices and triangles were taken from the one
+  /// before (their field and their neighbours' unchanged).
+  std::size_t MeshKept() const;
   std::size_t Bricks() const;  ///< bricks of the last extraction
   void Clear();
   /// @brief Hands back a mesh no longer needed (the last frame's): the next extraction builds its

@@ -12,7 +12,10 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <stdexcept>
+#include <type_traits>
 #include <unordered_map>
 #include <vector>
 
@@ -47,13 +50,25 @@ inline std::uint64_t PackKey(const BrickKey& b) {
          static_cast<std::uint64_t>((b[2] + kBias) & 0x1FFFFF);
 }
 
-/// @brief A brick's work in MarchBricks: its φ and hardening, its vertices and its triangles.
+/// @brief A brick's work in MarchBricks: its φ and hardening, its vertices and its triangles,
+/// kept from one call to the next (see MarchBricks' `scratch`).
 struct MarchBrick {
+  std::uint64_t key = 0;          // PackKey of the brick these results are for
+  bool kept = false;              // they are the last call's for it (false: buffers only)
+  bool same = false;              // this call's φ and hardening at its own points are the last's
+  bool unchanged = false;         // and its neighbours' too: its vertices and triangles are too
+  std::uint8_t owners = 0;        // bit d: the brick at +(d & 1, d >> 1 & 1, d >> 2 & 1) exists
+  std::array<std::uint32_t, 8> owner{};  // and its index among this call's bricks (0: its own)
   std::vector<float> phi, hard;
+  // φ and hardening at its own points on its faces x = 0 (by k·8 + j), y = 0 (k·8 + i) and
+  // z = 0 (j·8 + i): the far faces of the bricks below take theirs from there.
+  std::array<std::array<std::array<float, 2>, kBrick * kBrick>, 3> faces{};
   std::vector<std::int32_t> vid;  // per own point and axis; −1 none
   std::vector<Eigen::Vector3f> x, n;
   std::vector<float> h;
-  std::vector<std::array<std::uint32_t, 3>> tris;
+  // Its triangles, each corner as the edge that holds its vertex: d << 11 | its index in owner
+  // d's vid. They depend on the signs of φ at its points alone.
+  std::vector<std::array<std::uint16_t, 3>> corners;
   std::uint32_t first = 0;        // global index of its first vertex
   bool crossed = false;           // φ changes sign among its points
   std::array<std::uint16_t, kSide * kSide> inside{};  // per row (k·9 + j), bit i: φ < 0 there
@@ -61,10 +76,14 @@ struct MarchBrick {
 
 /// @brief Marches the bricks. `field.Evaluate(origin, phi, hardening)` fills phi[(k·9 + j)·9 + i]
 /// with φ at grid point origin + (i, j, k) (origin = brick · 8, in voxels; point p lies at
-/// p·voxel) and hardening[...] likewise (0 … 1); it is called from many threads at once.
+/// p·voxel) and hardening[...] likewise (0 … 1); it is called from many threads at once. It may
+/// return a bool: true where the values at the brick's own 8³ points are, to the bit, those it
+/// gave for the same brick in the last call with the same `scratch`.
 /// Vertex normals are ∇φ (central differences on the grid), hardening interpolated along edges.
-/// @param scratch the bricks' buffers, kept from one call to the next (a stream of frames: the
-/// allocations are made once, not each frame), or nullptr.
+/// @param scratch the bricks' buffers and results, kept from one call to the next (a stream of
+/// frames: the allocations are made once, not each frame), or nullptr. A brick whose field and
+/// whose neighbours' fields are the last call's keeps its vertices and triangles from there: the
+/// mesh is the one built afresh, to the bit.
 /// @param spare a mesh whose buffers the result takes (left empty), or nullptr.
 template <class Field>
 SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const Field& field,
@@ -75,40 +94,101 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
   index.reserve(nb * 2);
   for (std::size_t b = 0; b < nb; ++b) index.emplace(PackKey(bricks[b]), static_cast<std::uint32_t>(b));
 
-  // Pass 1, per brick: φ; then a vertex on every crossing edge that starts at one of its own 8³
-  // points (3 edges a point).
+  // Each brick takes the last call's entry for its key where there is one, else another's
+  // buffers. Marked not kept until the whole call is through (an exception leaves none kept).
   using Local = MarchBrick;
   std::vector<Local> own;
   std::vector<Local>& local = scratch ? *scratch : own;
-  local.resize(nb);
+  std::vector<std::uint8_t> was_kept(nb, 0);
+  {
+    std::vector<Local> prev;
+    prev.swap(local);
+    std::unordered_map<std::uint64_t, std::uint32_t> prev_index;
+    prev_index.reserve(prev.size() * 2);
+    for (std::size_t p = 0; p < prev.size(); ++p) {
+      if (prev[p].kept) prev_index.emplace(prev[p].key, static_cast<std::uint32_t>(p));
+    }
+    std::vector<std::uint8_t> taken(prev.size(), 0);
+    local.resize(nb);
+    std::vector<std::size_t> fresh;
+    for (std::size_t b = 0; b < nb; ++b) {
+      const std::uint64_t key = PackKey(bricks[b]);
+      const auto it = prev_index.find(key);
+      if (it == prev_index.end()) {
+        fresh.push_back(b);
+        continue;
+      }
+      local[b] = std::move(prev[it->second]);
+      taken[it->second] = 1;
+      was_kept[b] = 1;
+    }
+    std::size_t unused = 0;
+    for (const std::size_t b : fresh) {
+      while (unused < prev.size() && taken[unused]) ++unused;
+      if (unused < prev.size()) local[b] = std::move(prev[unused++]);
+      local[b].key = PackKey(bricks[b]);
+    }
+    for (Local& L : local) L.kept = false;
+  }
+
+  // Pass 1, per brick: φ; then a vertex on every crossing edge that starts at one of its own 8³
+  // points (3 edges a point).
   ParallelFor("surface_phi", nb, [&](std::size_t b) {
     Local& L = local[b];
-    L.x.clear();
-    L.n.clear();
-    L.h.clear();
     L.phi.resize(kPoints);
     L.hard.assign(kPoints, 0.0f);
     const BrickKey o = {bricks[b][0] * kBrick, bricks[b][1] * kBrick, bricks[b][2] * kBrick};
-    field.Evaluate(o, L.phi.data(), L.hard.data());
+    if constexpr (std::is_same_v<decltype(field.Evaluate(o, L.phi.data(), L.hard.data())), bool>) {
+      L.same = field.Evaluate(o, L.phi.data(), L.hard.data()) && was_kept[b];
+    } else {
+      field.Evaluate(o, L.phi.data(), L.hard.data());
+      L.same = false;
+    }
+    // Its own points on its three low faces, side by side for the neighbours below to read (read
+    // from the whole brick, one point a row, they were a cache miss each: a third of the edges').
+    for (int a = 0; a < kBrick; ++a) {
+      for (int c = 0; c < kBrick; ++c) {
+        const int at[3] = {(a * kSide + c) * kSide, a * kSide * kSide + c, a * kSide + c};
+        for (int f = 0; f < 3; ++f) L.faces[f][a * kBrick + c] = {L.phi[at[f]], L.hard[at[f]]};
+      }
+    }
   });
   // A point on a brick's far faces belongs to the neighbour that has it among its own 8³: its
   // value is taken from there (where that brick exists), so that both see the same signs and
   // agree on which edges cross (summed in another order, a value near 0 could differ in sign).
   ParallelFor("surface_edges", nb, [&](std::size_t b) {
     Local& L = local[b];
-    const Local* owner[8] = {};
+    const Local* owner[8] = {&L};
+    std::uint8_t owners = 1;
+    bool neighbours_same = true;
+    L.owner[0] = static_cast<std::uint32_t>(b);
     for (int d = 1; d < 8; ++d) {
       const auto it = index.find(PackKey({bricks[b][0] + (d & 1), bricks[b][1] + (d >> 1 & 1), bricks[b][2] + (d >> 2 & 1)}));
-      if (it != index.end()) owner[d] = &local[it->second];
+      if (it == index.end()) continue;
+      owner[d] = &local[it->second];
+      L.owner[d] = it->second;
+      owners = static_cast<std::uint8_t>(owners | 1u << d);
+      neighbours_same = neighbours_same && owner[d]->same;
     }
+    // The same points with the same values as last time (own and neighbours'): the same edges.
+    L.unchanged = L.same && neighbours_same && owners == L.owners;
+    L.owners = owners;
+    if (L.unchanged) return;
+    L.x.clear();
+    L.n.clear();
+    L.h.clear();
     for (int k = 0; k < kSide; ++k) {
       for (int j = 0; j < kSide; ++j) {
         for (int i = k == kBrick || j == kBrick ? 0 : kBrick; i < kSide; ++i) {
           const int d = (i == kBrick) | (j == kBrick) << 1 | (k == kBrick) << 2;
           if (!owner[d]) continue;
-          const int there = ((k % kBrick) * kSide + j % kBrick) * kSide + i % kBrick;
-          L.phi[(k * kSide + j) * kSide + i] = owner[d]->phi[there];
-          L.hard[(k * kSide + j) * kSide + i] = owner[d]->hard[there];
+          // The point in the owner, on its low x face where it is there, else its y or z face.
+          const int oi = i % kBrick, oj = j % kBrick, ok = k % kBrick;
+          const auto& value = oi == 0 ? owner[d]->faces[0][ok * kBrick + oj]
+                              : oj == 0 ? owner[d]->faces[1][ok * kBrick + oi]
+                                        : owner[d]->faces[2][oj * kBrick + oi];
+          L.phi[(k * kSide + j) * kSide + i] = value[0];
+          L.hard[(k * kSide + j) * kSide + i] = value[1];
         }
       }
     }
@@ -189,23 +269,17 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
     std::copy(L.h.begin(), L.h.end(), mesh.hardening.begin() + L.first);
   });
 
-  // Pass 2, per brick: the triangles of its own 8³ cubes, with vertices from whichever brick
-  // owns each edge.
+  // Pass 2, per brick: the triangles of its own 8³ cubes, each corner the edge that holds its
+  // vertex, in whichever brick owns that edge.
   ParallelFor("surface_triangles", nb, [&](std::size_t b) {
     Local& L = local[b];
-    L.tris.clear();
+    if (L.unchanged) return;
+    L.corners.clear();
     if (!L.crossed) return;
-    auto vertex = [&](int i, int j, int k, int axis) -> std::uint32_t {
-      int db[3] = {i >= kBrick, j >= kBrick, k >= kBrick};
-      if (!db[0] && !db[1] && !db[2]) {
-        return L.first + static_cast<std::uint32_t>(L.vid[((k * kBrick + j) * kBrick + i) * 3 + axis]);
-      }
-      const BrickKey nbk = {bricks[b][0] + db[0], bricks[b][1] + db[1], bricks[b][2] + db[2]};
-      const Local& M = local[index.at(PackKey(nbk))];
-      i -= db[0] * kBrick;
-      j -= db[1] * kBrick;
-      k -= db[2] * kBrick;
-      return M.first + static_cast<std::uint32_t>(M.vid[((k * kBrick + j) * kBrick + i) * 3 + axis]);
+    auto corner = [](int i, int j, int k, int axis) {
+      const int d = (i >= kBrick) | (j >= kBrick) << 1 | (k >= kBrick) << 2;
+      const int e = (((k % kBrick) * kBrick + j % kBrick) * kBrick + i % kBrick) * 3 + axis;
+      return static_cast<std::uint16_t>(d << 11 | e);
     };
     for (int k = 0; k < kBrick; ++k) {
       for (int j = 0; j < kBrick; ++j) {
@@ -220,24 +294,40 @@ SurfaceMesh MarchBricks(const std::vector<BrickKey>& bricks, double voxel, const
           if (c == 0 || c == 255) continue;
           const auto& list = cases.tris[c];
           for (int t = 0; list[t] >= 0; t += 3) {
-            std::array<std::uint32_t, 3> tri{};
+            std::array<std::uint16_t, 3> tri{};
             for (int v = 0; v < 3; ++v) {
               const int e = list[t + v];
               const int start = kEdgeCorners[e][0];
-              tri[v] = vertex(i + (start & 1), j + (start >> 1 & 1), k + (start >> 2 & 1), kEdgeAxis[e]);
+              tri[v] = corner(i + (start & 1), j + (start >> 1 & 1), k + (start >> 2 & 1), kEdgeAxis[e]);
             }
-            L.tris.push_back(tri);
+            L.corners.push_back(tri);
           }
         }
       }
     }
   });
   std::vector<std::size_t> tri_first(nb + 1, 0);
-  for (std::size_t b = 0; b < nb; ++b) tri_first[b + 1] = tri_first[b] + local[b].tris.size();
+  for (std::size_t b = 0; b < nb; ++b) tri_first[b + 1] = tri_first[b] + local[b].corners.size();
   mesh.triangles.resize(tri_first[nb]);
+  std::atomic<bool> missing{false};
   ParallelFor("surface_gather_triangles", nb, [&](std::size_t b) {
-    std::copy(local[b].tris.begin(), local[b].tris.end(), mesh.triangles.begin() + tri_first[b]);
+    const Local& L = local[b];
+    auto* out = mesh.triangles.data() + tri_first[b];
+    for (const auto& tri : L.corners) {
+      for (int v = 0; v < 3; ++v) {
+        const int d = tri[v] >> 11;
+        if (!(L.owners >> d & 1)) {
+          missing = true;
+          continue;
+        }
+        const Local& M = local[L.owner[d]];
+        (*out)[v] = M.first + static_cast<std::uint32_t>(M.vid[tri[v] & 0x7FF]);
+      }
+      ++out;
+    }
   });
+  if (missing) throw std::logic_error("marching cubes: a crossing edge in a brick that does not exist");
+  for (Local& L : local) L.kept = true;
   return mesh;
 }
 

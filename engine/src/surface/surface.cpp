@@ -187,13 +187,14 @@ struct SurfaceFieldCache::State {
   std::vector<std::uint64_t> still_used;    // bricks whose still sums this extraction took
   std::vector<std::uint64_t> still_remade;  // and those it made anew in place
   std::atomic<std::size_t> evaluated{0};    // bricks whose φ this extraction computed
-  std::size_t reused = 0, bricks = 0, reused_still = 0;
+  std::size_t reused = 0, bricks = 0, reused_still = 0, mesh_kept = 0;
 };
 
 SurfaceFieldCache::SurfaceFieldCache() : state(std::make_unique<State>()) {}
 SurfaceFieldCache::~SurfaceFieldCache() = default;
 std::size_t SurfaceFieldCache::Reused() const { return state->reused; }
 std::size_t SurfaceFieldCache::ReusedStill() const { return state->reused_still; }
+std::size_t SurfaceFieldCache::MeshKept() const { return state->mesh_kept; }
 std::size_t SurfaceFieldCache::Bricks() const { return state->bricks; }
 void SurfaceFieldCache::Recycle(SurfaceMesh&& old) { state->spare = std::move(old); }
 void SurfaceFieldCache::Clear() {
@@ -201,7 +202,7 @@ void SurfaceFieldCache::Clear() {
   state->march.clear();
   state->still_sums.clear();
   state->clips.clear();
-  state->reused = state->bricks = state->reused_still = 0;
+  state->reused = state->bricks = state->reused_still = state->mesh_kept = 0;
 }
 
 namespace {
@@ -220,8 +221,9 @@ struct ParticleField {
 
   // φ at the brick's own points; those on its far faces are left far (their sums empty): they
   // are the neighbours' own, which the marching takes from there, and where no neighbour brick
-  // exists no particle reaches them (the bricks cover every support by a voxel more).
-  void Evaluate(const BrickKey& origin, float* phi, float* hard) const {
+  // exists no particle reaches them (the bricks cover every support by a voxel more). True where
+  // they are the last extraction's (the cache's) for the brick.
+  bool Evaluate(const BrickKey& origin, float* phi, float* hard) const {
     thread_local Ranges moving_ranges, still_ranges;
     thread_local Sums sums;
     CellsInReach(moving, origin, moving_ranges);
@@ -232,7 +234,7 @@ struct ParticleField {
       Splat(still, still_ranges, lo, sums);
       Splat(moving, moving_ranges, lo, sums);
       Finish(origin, lo, sums, phi, hard);
-      return;
+      return false;
     }
     // The brick's φ depends on the particles within reach alone: the same ones, at the same
     // bits and in the same sets, give the same φ as last time.
@@ -243,7 +245,7 @@ struct ParticleField {
     if (entry != cache->entries.end() && entry->second.signature == signature) {
       std::memcpy(phi, entry->second.phi.data(), sizeof(float) * kPoints);
       std::memcpy(hard, entry->second.hard.data(), sizeof(float) * kPoints);
-      return;
+      return true;
     }
     // Where moving blood passes over still scab, the scab's share is kept apart and taken from
     // the last extraction while the scab within reach is the same.
@@ -279,12 +281,13 @@ struct ParticleField {
       entry->second.signature = signature;
       std::memcpy(entry->second.phi.data(), phi, sizeof(float) * kPoints);
       std::memcpy(entry->second.hard.data(), hard, sizeof(float) * kPoints);
-      return;
+      return false;
     }
     SurfaceFieldCache::State::Entry made{signature, std::vector<float>(phi, phi + kPoints),
                                          std::vector<float>(hard, hard + kPoints)};
     const std::lock_guard<std::mutex> lock(cache->fresh_mutex);
     cache->fresh.emplace_back(key, std::move(made));
+    return false;
   }
 
   // Order-free: a sum over the particles' mixed bits.
@@ -482,7 +485,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     kept->still_used.clear();
     kept->still_remade.clear();
     kept->evaluated = 0;
-    kept->reused = kept->bricks = kept->reused_still = 0;
+    kept->reused = kept->bricks = kept->reused_still = kept->mesh_kept = 0;
   }
   if (x.empty()) {
     if (cache) cache->Clear();
@@ -546,6 +549,8 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     // Keep this extraction's bricks: the fresh ones replace theirs; those gone are dropped.
     kept->bricks = bricks.size();
     kept->reused = bricks.size() - kept->evaluated.load();
+    kept->mesh_kept = static_cast<std::size_t>(
+        std::count_if(kept->march.begin(), kept->march.end(), [](const detail::MarchBrick& m) { return m.unchanged; }));
     for (auto& [key, entry] : kept->fresh) kept->entries[key] = std::move(entry);
     kept->fresh.clear();
     for (auto& [key, clip] : kept->fresh_clips) kept->clips.emplace(key, std::move(clip));

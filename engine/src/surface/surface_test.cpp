@@ -226,6 +226,10 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
       ExpectSameMesh(cached, ExtractSurface(x, hard, o, skin));
       EXPECT_GT(cache.Reused(), cache.Bricks() / 2) << frame;  // the far end of the slab
       EXPECT_LT(cache.Reused(), cache.Bricks()) << frame;      // the blob's bricks are new
+      // Of those, the ones whose neighbours above are reused too keep their vertices and
+      // triangles (the marching's work) as well.
+      EXPECT_GT(cache.MeshKept(), cache.Bricks() / 4) << frame;
+      EXPECT_LE(cache.MeshKept(), cache.Reused()) << frame;
     }
     // Marked still, the scab's share of the field is kept apart: the mesh is the one built
     // afresh with the same marks to the bit, and the one without marks but for float rounding,
@@ -264,6 +268,7 @@ TEST(Surface, TheFieldCacheReusesStillBricksAndChangesNothing) {
     coarse.radius = 0.8 * dx;
     ExpectSameMesh(ExtractSurface(x, hard, coarse, skin, &cache), ExtractSurface(x, hard, coarse, skin));
     EXPECT_EQ(cache.Reused(), 0u);
+    EXPECT_EQ(cache.MeshKept(), 0u);
   }
 }
 
