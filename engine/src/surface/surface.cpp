@@ -511,7 +511,9 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     for (const CellIndex* cells : {&moving, &stills}) {
       for (std::size_t c = 0; c < cells->Cells(); ++c) ranges.emplace_back(cells, std::pair{cells->starts[c], cells->starts[c + 1]});
     }
-    std::vector<std::vector<std::uint64_t>> per(ranges.size());
+    // Each cell's box of bricks: a voxel more than the support, for the far end of an edge
+    // crossing φ = 0 lies in a brick of its own, which must exist for the edge's vertex.
+    std::vector<std::array<BrickKey, 2>> boxes(ranges.size());
     detail::ParallelFor("surface_bricks", ranges.size(), [&](std::size_t c) {
       const auto& [cells, range] = ranges[c];
       Eigen::Vector3f lo = cells->x[range.first], hi = lo;
@@ -519,28 +521,59 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
         lo = lo.cwiseMin(cells->x[p]);
         hi = hi.cwiseMax(cells->x[p]);
       }
-      // A voxel more than the support: the far end of an edge crossing φ = 0 lies in a brick
-      // of its own, which must exist for the edge's vertex.
-      BrickKey b0, b1;
       for (int a = 0; a < 3; ++a) {
-        b0[a] = Floor((lo[a] - o.support - o.voxel) / brick);
-        b1[a] = Floor((hi[a] + o.support + o.voxel) / brick);
-      }
-      for (std::int64_t z = b0[2]; z <= b1[2]; ++z) {
-        for (std::int64_t y = b0[1]; y <= b1[1]; ++y) {
-          for (std::int64_t xb = b0[0]; xb <= b1[0]; ++xb) per[c].push_back(detail::PackKey({xb, y, z}));
-        }
+        boxes[c][0][a] = Floor((lo[a] - o.support - o.voxel) / brick);
+        boxes[c][1][a] = Floor((hi[a] + o.support + o.voxel) / brick);
       }
     });
-    for (const auto& p : per) keys.insert(keys.end(), p.begin(), p.end());
-    tbb::parallel_sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-    bricks.reserve(keys.size());
-    constexpr std::int64_t kBias = 1 << 20;
-    for (const std::uint64_t k : keys) {
-      bricks.push_back({static_cast<std::int64_t>(k >> 42 & 0x1FFFFF) - kBias,
-                        static_cast<std::int64_t>(k >> 21 & 0x1FFFFF) - kBias,
-                        static_cast<std::int64_t>(k & 0x1FFFFF) - kBias});
+    // Marked in a grid over all the boxes and read back in key order (x, then y, then z): no
+    // sort of the cells' many overlapping keys, which took a tenth of the surface's time. Where
+    // the boxes are spread too thin for such a grid, sorted.
+    BrickKey g0 = boxes.empty() ? BrickKey{} : boxes[0][0], g1 = boxes.empty() ? BrickKey{} : boxes[0][1];
+    std::size_t listed = 0;
+    for (const auto& [b0, b1] : boxes) {
+      listed += static_cast<std::size_t>((b1[0] - b0[0] + 1) * (b1[1] - b0[1] + 1) * (b1[2] - b0[2] + 1));
+      for (int a = 0; a < 3; ++a) {
+        g0[a] = std::min(g0[a], b0[a]);
+        g1[a] = std::max(g1[a], b1[a]);
+      }
+    }
+    const std::int64_t nx = g1[0] - g0[0] + 1, ny = g1[1] - g0[1] + 1, nz = g1[2] - g0[2] + 1;
+    if (!boxes.empty() && static_cast<double>(nx) * double(ny) * double(nz) <= 16.0 * double(listed) + 65536.0) {
+      std::vector<std::uint8_t> marked(static_cast<std::size_t>(nx * ny * nz), 0);
+      for (const auto& [b0, b1] : boxes) {
+        for (std::int64_t xb = b0[0]; xb <= b1[0]; ++xb) {
+          for (std::int64_t y = b0[1]; y <= b1[1]; ++y) {
+            std::uint8_t* row = marked.data() + ((xb - g0[0]) * ny + (y - g0[1])) * nz;
+            std::fill(row + (b0[2] - g0[2]), row + (b1[2] - g0[2]) + 1, std::uint8_t{1});
+          }
+        }
+      }
+      for (std::int64_t xb = 0; xb < nx; ++xb) {
+        for (std::int64_t y = 0; y < ny; ++y) {
+          const std::uint8_t* row = marked.data() + (xb * ny + y) * nz;
+          for (std::int64_t z = 0; z < nz; ++z) {
+            if (row[z]) bricks.push_back({g0[0] + xb, g0[1] + y, g0[2] + z});
+          }
+        }
+      }
+    } else {
+      for (const auto& [b0, b1] : boxes) {
+        for (std::int64_t z = b0[2]; z <= b1[2]; ++z) {
+          for (std::int64_t y = b0[1]; y <= b1[1]; ++y) {
+            for (std::int64_t xb = b0[0]; xb <= b1[0]; ++xb) keys.push_back(detail::PackKey({xb, y, z}));
+          }
+        }
+      }
+      tbb::parallel_sort(keys.begin(), keys.end());
+      keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+      bricks.reserve(keys.size());
+      constexpr std::int64_t kBias = 1 << 20;
+      for (const std::uint64_t k : keys) {
+        bricks.push_back({static_cast<std::int64_t>(k >> 42 & 0x1FFFFF) - kBias,
+                          static_cast<std::int64_t>(k >> 21 & 0x1FFFFF) - kBias,
+                          static_cast<std::int64_t>(k & 0x1FFFFF) - kBias});
+      }
     }
   }
   SurfaceMesh mesh = detail::MarchBricks(bricks, o.voxel, ParticleField{moving, stills, o, skin, kept},

@@ -135,6 +135,20 @@ TEST(Surface, ABlobOfParticlesMeshesClosedAndOutward) {
   const SurfaceMesh two = ExtractSurface(x, {}, SurfaceOptions{0.5 * dx, 0.75 * dx, 2 * dx, 0, 0.0});
   EXPECT_EQ(Check(two).euler, 4);
   EXPECT_TRUE(Check(two).closed_oriented);
+  // And a metre apart on each axis (too far for one grid of bricks over both: the bricks are
+  // sorted instead): the near one's mesh first, as it is alone, then the far one's.
+  const auto near = Block(5, dx, Eigen::Vector3d::Zero());
+  auto pair = near;
+  const auto far = Block(5, dx, Eigen::Vector3d(1.0, 1.0, 1.0));
+  pair.insert(pair.end(), far.begin(), far.end());
+  const SurfaceOptions o{0.5 * dx, 0.75 * dx, 2 * dx, 0, 0.0};
+  const SurfaceMesh alone = ExtractSurface(near, {}, o), apart = ExtractSurface(pair, {}, o);
+  EXPECT_EQ(Check(apart).euler, 4);
+  EXPECT_TRUE(Check(apart).closed_oriented);
+  ASSERT_EQ(apart.vertices.size(), 2 * alone.vertices.size());
+  ASSERT_EQ(apart.triangles.size(), 2 * alone.triangles.size());
+  for (std::size_t v = 0; v < alone.vertices.size(); ++v) ASSERT_EQ(apart.vertices[v], alone.vertices[v]) << v;
+  for (std::size_t t = 0; t < alone.triangles.size(); ++t) ASSERT_EQ(apart.triangles[t], alone.triangles[t]) << t;
 }
 
 void ExpectSameMesh(const SurfaceMesh& a, const SurfaceMesh& b) {
