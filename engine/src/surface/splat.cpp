@@ -1,4 +1,4 @@
-// The surface field's splat (splat.h). Both loops take each row of a brick's own points whole
+// The surface field's splat and φ (splat.h). Both loops take each row of a brick's own points whole
 // and do the same arithmetic in the same order, with no fused multiply-add (target "avx2" alone
 // has none), so that they give the same sums to the bit.
 #include "surface/splat.h"
@@ -105,6 +105,63 @@ __attribute__((target("avx2"))) void SplatRunAvx2(const Eigen::Vector3f* x, cons
       _mm256_storeu_ps(wy + row, _mm256_add_ps(_mm256_loadu_ps(wy + row), _mm256_mul_ps(kw, vy)));
       _mm256_storeu_ps(wz + row, _mm256_add_ps(_mm256_loadu_ps(wz + row), _mm256_mul_ps(kw, vz)));
       _mm256_storeu_ps(wh + row, _mm256_add_ps(_mm256_loadu_ps(wh + row), _mm256_mul_ps(kw, vh)));
+    }
+  }
+}
+#endif
+
+// The same arithmetic in the same order as the vector loop: x̄'s components each a division,
+// the squared distance (dx² + dy²) + dz².
+void FinishRowsPortable(const float* sums, const SplatGrid& grid, float radius, float far, float* __restrict phi,
+                        float* __restrict hard) {
+  const float* w = sums;
+  const float* wx = w + kPoints;
+  const float* wy = wx + kPoints;
+  const float* wz = wy + kPoints;
+  const float* wh = wz + kPoints;
+  for (int k = 0; k < kBrick; ++k) {
+    for (int j = 0; j < kBrick; ++j) {
+      const int row = (k * kSide + j) * kSide;
+      for (int i = 0; i < kBrick; ++i) {
+        const int at = row + i;
+        if (!(w[at] > 0.0f)) {
+          phi[at] = far;
+          continue;
+        }
+        const float dx = grid.g[0][i] - wx[at] / w[at];
+        const float dy = grid.g[1][j] - wy[at] / w[at];
+        const float dz = grid.g[2][k] - wz[at] / w[at];
+        phi[at] = std::sqrt(dx * dx + dy * dy + dz * dz) - radius;
+        hard[at] = wh[at] / w[at];
+      }
+    }
+  }
+}
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+__attribute__((target("avx2"))) void FinishRowsAvx2(const float* sums, const SplatGrid& grid, float radius,
+                                                    float far, float* phi, float* hard) {
+  const float* w = sums;
+  const float* wx = w + kPoints;
+  const float* wy = wx + kPoints;
+  const float* wz = wy + kPoints;
+  const float* wh = wz + kPoints;
+  const __m256 gx = _mm256_loadu_ps(grid.g[0].data());
+  const __m256 zero = _mm256_setzero_ps(), r = _mm256_set1_ps(radius), outside = _mm256_set1_ps(far);
+  for (int k = 0; k < kBrick; ++k) {
+    const __m256 gz = _mm256_set1_ps(grid.g[2][k]);
+    for (int j = 0; j < kBrick; ++j) {
+      const int row = (k * kSide + j) * kSide;
+      const __m256 sw = _mm256_loadu_ps(w + row);
+      const __m256 some = _mm256_cmp_ps(sw, zero, _CMP_GT_OQ);
+      const __m256 dx = _mm256_sub_ps(gx, _mm256_div_ps(_mm256_loadu_ps(wx + row), sw));
+      const __m256 dy = _mm256_sub_ps(_mm256_set1_ps(grid.g[1][j]), _mm256_div_ps(_mm256_loadu_ps(wy + row), sw));
+      const __m256 dz = _mm256_sub_ps(gz, _mm256_div_ps(_mm256_loadu_ps(wz + row), sw));
+      const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+      const __m256 value = _mm256_sub_ps(_mm256_sqrt_ps(d2), r);
+      _mm256_storeu_ps(phi + row, _mm256_blendv_ps(outside, value, some));
+      const __m256 h = _mm256_div_ps(_mm256_loadu_ps(wh + row), sw);
+      _mm256_storeu_ps(hard + row, _mm256_blendv_ps(_mm256_loadu_ps(hard + row), h, some));
     }
   }
 }

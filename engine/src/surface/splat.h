@@ -1,5 +1,5 @@
-// The surface field's splat: a run of particles' kernel weights added to a brick's points, in a
-// portable loop and, where the CPU has AVX2, eight points to a register.
+// The surface field's splat (a run of particles' kernel weights added to a brick's points) and φ
+// from the sums, each in a portable loop and, where the CPU has AVX2, eight points to a register.
 #pragma once
 
 #include "core/cpu.h"
@@ -29,6 +29,15 @@ void SplatRunPortable(const Eigen::Vector3f* x, const float* h, std::uint32_t co
 /// @brief The same with AVX2 (call only where CpuHasAvx2()): the same sums to the bit.
 void SplatRunAvx2(const Eigen::Vector3f* x, const float* h, std::uint32_t count, const SplatGrid& grid,
                   float* sums);
+#endif
+
+/// @brief φ = |p − x̄| − radius and hardening Σw·h / Σw at a brick's own points from the sums
+/// (x̄ = Σw·x / Σw); φ = `far` where Σw = 0, the hardening left as it is there.
+void FinishRowsPortable(const float* sums, const SplatGrid& grid, float radius, float far, float* phi, float* hard);
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+/// @brief The same with AVX2 (call only where CpuHasAvx2()), a row of 8 points to a register:
+/// the same values to the bit.
+void FinishRowsAvx2(const float* sums, const SplatGrid& grid, float radius, float far, float* phi, float* hard);
 #endif
 
 }  // namespace bleedsim::detail

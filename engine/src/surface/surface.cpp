@@ -316,9 +316,8 @@ struct ParticleField {
     }
   }
 
-  // Adds the particles' kernel weights to the sums at the brick's points within R of each.
-  void Splat(const CellIndex& cells, const Ranges& ranges, const Eigen::Vector3d& lo, Sums& sums) const {
-    if (ranges.empty()) return;
+  // The brick's points along each axis (float, as the particles), and the kernel's reach.
+  detail::SplatGrid Grid(const Eigen::Vector3d& lo) const {
     detail::SplatGrid grid;
     grid.r = static_cast<float>(o.support);
     grid.inv_r2 = static_cast<float>(1.0 / (o.support * o.support));
@@ -327,6 +326,13 @@ struct ParticleField {
       grid.lo[a] = static_cast<float>(lo[a]);
       for (int i = 0; i < kSide; ++i) grid.g[a][i] = static_cast<float>(lo[a] + i * o.voxel);
     }
+    return grid;
+  }
+
+  // Adds the particles' kernel weights to the sums at the brick's points within R of each.
+  void Splat(const CellIndex& cells, const Ranges& ranges, const Eigen::Vector3d& lo, Sums& sums) const {
+    if (ranges.empty()) return;
+    const detail::SplatGrid grid = Grid(lo);
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
     const bool avx2 = detail::CpuHasAvx2();
 #endif
@@ -345,10 +351,6 @@ struct ParticleField {
   void Finish(const BrickKey& origin, const Eigen::Vector3d& lo, const Sums& sums, float* phi, float* hard) const {
     const double v = o.voxel, R = o.support;
     const float* w = sums.data();
-    const float* wx = w + kPoints;
-    const float* wy = wx + kPoints;
-    const float* wz = wy + kPoints;
-    const float* wh = wz + kPoints;
     // The clip values of this brick's points: kept in the cache (this brick's entry is this
     // thread's alone during the extraction; a new one is merged after it), else asked each time.
     std::vector<float>* clip = nullptr;
@@ -365,29 +367,38 @@ struct ParticleField {
       }
     }
     const float r = static_cast<float>(o.radius), far = static_cast<float>(R);
+    const detail::SplatGrid grid = Grid(lo);
+    // The own points, a row of 8 to a register where the CPU has AVX2 (the same values).
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+    if (detail::CpuHasAvx2()) {
+      detail::FinishRowsAvx2(w, grid, r, far, phi, hard);
+    } else
+#endif
+    {
+      detail::FinishRowsPortable(w, grid, r, far, phi, hard);
+    }
+    // The far faces hold no sums (the splats reach the own points alone): no particle reaches
+    // them in this brick, they are the neighbours' own.
     for (int k = 0; k < kSide; ++k) {
       for (int j = 0; j < kSide; ++j) {
-        for (int i = 0; i < kSide; ++i) {
+        for (int i = k == kBrick || j == kBrick ? 0 : kBrick; i < kSide; ++i) phi[(k * kSide + j) * kSide + i] = far;
+      }
+    }
+    // Blood goes no farther than skin_overlap into the skin.
+    if (!skin) return;
+    for (int k = 0; k < kBrick; ++k) {
+      for (int j = 0; j < kBrick; ++j) {
+        for (int i = 0; i < kBrick; ++i) {
           const int at = (k * kSide + j) * kSide + i;
-          if (w[at] <= 0.0f) {
-            phi[at] = far;
-            continue;
+          if (!(w[at] > 0.0f) || phi[at] >= static_cast<float>(v)) continue;
+          float limit = clip ? (*clip)[at] : std::numeric_limits<float>::quiet_NaN();
+          if (std::isnan(limit)) {
+            const SkinSample q = skin->Query(Eigen::Vector3d(grid.g[0][i], grid.g[1][j], grid.g[2][k]));
+            limit = q.near && !q.on_rim ? static_cast<float>(-(q.distance + o.skin_overlap))
+                                        : -std::numeric_limits<float>::infinity();
+            if (clip) (*clip)[at] = limit;
           }
-          const Eigen::Vector3f p = (lo + Eigen::Vector3d(i, j, k) * v).cast<float>();
-          const Eigen::Vector3f mean(wx[at] / w[at], wy[at] / w[at], wz[at] / w[at]);
-          phi[at] = (p - mean).norm() - r;
-          hard[at] = wh[at] / w[at];
-          // Blood goes no farther than skin_overlap into the skin.
-          if (skin && phi[at] < static_cast<float>(v)) {
-            float limit = clip ? (*clip)[at] : std::numeric_limits<float>::quiet_NaN();
-            if (std::isnan(limit)) {
-              const SkinSample q = skin->Query(p.cast<double>());
-              limit = q.near && !q.on_rim ? static_cast<float>(-(q.distance + o.skin_overlap))
-                                          : -std::numeric_limits<float>::infinity();
-              if (clip) (*clip)[at] = limit;
-            }
-            phi[at] = std::max(phi[at], limit);
-          }
+          phi[at] = std::max(phi[at], limit);
         }
       }
     }

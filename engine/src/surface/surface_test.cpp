@@ -161,7 +161,7 @@ void ExpectSameMesh(const SurfaceMesh& a, const SurfaceMesh& b) {
   }
 }
 
-TEST(Surface, TheSplatsVectorLoopGivesThePortableLoopsSums) {
+TEST(Surface, TheSplatsAndFieldsVectorLoopsGiveThePortableLoopsValues) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   if (!detail::CpuHasAvx2()) GTEST_SKIP() << "this CPU has no AVX2";
   // Runs of particles in and around a brick (some beyond its reach, some on its faces and
@@ -195,6 +195,35 @@ TEST(Surface, TheSplatsVectorLoopGivesThePortableLoopsSums) {
       touched += portable[k] != 1e-3f * float(k % 17);
     }
     EXPECT_GT(touched, 0u) << count;  // the test splatted something
+    // And φ and hardening from those sums (Σw zeroed at some points: far there, the hardening
+    // left as it was), the same bits in both.
+    for (std::size_t k = 0; k < detail::kPoints; ++k) {
+      if (k % 5 == 0) portable[k] = 0.0f;
+    }
+    const float radius = 0.00075f, far = static_cast<float>(support);
+    std::vector<float> phi_p(detail::kPoints, -1.0f), phi_v(detail::kPoints, -1.0f);
+    std::vector<float> hard_p(detail::kPoints, 0.25f), hard_v(detail::kPoints, 0.25f);
+    detail::FinishRowsPortable(portable.data(), grid, radius, far, phi_p.data(), hard_p.data());
+    detail::FinishRowsAvx2(portable.data(), grid, radius, far, phi_v.data(), hard_v.data());
+    std::size_t empty = 0;
+    for (int k = 0; k < detail::kBrick; ++k) {
+      for (int j = 0; j < detail::kBrick; ++j) {
+        for (int i = 0; i < detail::kBrick; ++i) {
+          const int at = (k * detail::kSide + j) * detail::kSide + i;
+          ASSERT_EQ(phi_p[at], phi_v[at]) << count << " particles, point " << at;
+          ASSERT_EQ(hard_p[at], hard_v[at]) << count << " particles, point " << at;
+          if (portable[at] > 0.0f) {
+            EXPECT_TRUE(std::isfinite(phi_p[at]));
+            continue;
+          }
+          ++empty;
+          EXPECT_EQ(phi_p[at], far);
+          EXPECT_EQ(hard_p[at], 0.25f);
+        }
+      }
+    }
+    EXPECT_GT(empty, 0u);
+    EXPECT_EQ(phi_p[detail::kBrick], -1.0f);  // a far face's point: not its own, left alone
   }
 #else
   GTEST_SKIP() << "no AVX2 loops on this target";
