@@ -25,10 +25,12 @@ void ParallelForChunks(const char* /*name*/, std::size_t n, std::size_t grain, F
                     [&](const tbb::blocked_range<std::size_t>& r) { fn(r.begin(), r.end()); });
 }
 
-/// @brief Reduces fn(i) over [0, n) with `combine`, starting from `identity`.
+/// @brief Reduces fn(i) over [0, n) with `combine`, starting from `identity`. The range is cut
+/// into the same chunks and their results combined in the same order whatever the threads, so a
+/// sum rounds the same on one thread as on many: a run's course does not depend on the scheduler.
 template <class T, class Fn, class Combine>
 T ParallelReduce(const char* /*name*/, std::size_t n, T identity, Fn&& fn, Combine&& combine) {
-  return tbb::parallel_reduce(
+  return tbb::parallel_deterministic_reduce(
       tbb::blocked_range<std::size_t>(0, n, 512), identity,
       [&](const tbb::blocked_range<std::size_t>& r, T acc) {
         for (std::size_t i = r.begin(); i != r.end(); ++i) acc = combine(acc, fn(i));

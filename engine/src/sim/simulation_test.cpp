@@ -122,8 +122,9 @@ TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithHardeningAndImplicitVisc
 }
 
 TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithDfsphOnManyParticles) {
-  // Enough particles that the solvers' sums split into chunks. On one thread the chunks add up
-  // in the same order every run, so the restored run must be bitwise the original's.
+  // Enough particles that the solvers' sums split into chunks. The chunks add up in the same
+  // order every run (on one thread here; on more too, Threads below), so the restored run must
+  // be bitwise the original's.
   json doc = {
       {"fluid", {{"pressure", "dfsph"}, {"viscosity_solver", "implicit"}, {"viscosity", 0.05}}},
       {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.012, 0.012, 0.012}}}}},
@@ -135,6 +136,21 @@ TEST(Checkpoint, RestoredStateContinuesAsTheOriginalWithDfsphOnManyParticles) {
   Simulation b(LoadScene(a.GetScene().resolved), one_thread);
   Restore(b, state);
   EXPECT_EQ(ExpectSameRun(a, b, 3), 0u) << "not bitwise equal on one thread";
+}
+
+TEST(Threads, TwoThreadsRunAsOneDoesToTheBit) {
+  // The solvers' sums over enough particles to split into chunks (DFSPH's density errors, the
+  // viscosity's CG dot products, the CFL): cut and combined the same way whatever the threads,
+  // so a run on two threads is the one-thread run, bit for bit, and so is every run of a scene.
+  json doc = {
+      {"fluid", {{"pressure", "dfsph"}, {"viscosity_solver", "implicit"}, {"viscosity", 0.05}}},
+      {"hardening", {{"enabled", true}, {"time_scale", 200.0}}},
+      {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.012, 0.012, 0.012}}}}},
+      {"domain", {{"boundary", {"open", "wall", "open"}}}}};
+  Simulation one(LoadScene(doc), SimulationOptions{1, nullptr});
+  Simulation two(LoadScene(doc), SimulationOptions{2, nullptr});
+  ASSERT_GT(one.Particles().Size(), 1024u);  // more than two chunks of the sums
+  EXPECT_EQ(ExpectSameRun(one, two, 4), 0u) << "not bitwise equal on one thread and two";
 }
 
 TEST(Checkpoint, GarbageOrTruncatedStreamIsRefusedAndLeavesTheSimulationAsItWas) {
