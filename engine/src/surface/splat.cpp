@@ -157,7 +157,8 @@ __attribute__((target("avx2"))) void FinishRowsAvx2(const float* sums, const Spl
       const __m256 dx = _mm256_sub_ps(gx, _mm256_div_ps(_mm256_loadu_ps(wx + row), sw));
       const __m256 dy = _mm256_sub_ps(_mm256_set1_ps(grid.g[1][j]), _mm256_div_ps(_mm256_loadu_ps(wy + row), sw));
       const __m256 dz = _mm256_sub_ps(gz, _mm256_div_ps(_mm256_loadu_ps(wz + row), sw));
-      const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+      const __m256 dxy = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+      const __m256 d2 = _mm256_add_ps(dxy, _mm256_mul_ps(dz, dz));
       const __m256 value = _mm256_sub_ps(_mm256_sqrt_ps(d2), r);
       _mm256_storeu_ps(phi + row, _mm256_blendv_ps(outside, value, some));
       const __m256 h = _mm256_div_ps(_mm256_loadu_ps(wh + row), sw);
