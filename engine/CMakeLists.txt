@@ -24,6 +24,7 @@ add_library(bleedsim_engine
   src/sph/viscosity_implicit.cpp
   src/sph/wall_tables.cpp
   src/surface/marching_cubes.cpp
+  src/surface/smooth.cpp
   src/surface/splat.cpp
   src/surface/surface.cpp
   src/wounds/blades.cpp

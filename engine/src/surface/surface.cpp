@@ -3,6 +3,7 @@
 // s = |p − x_i|/R, splatted from each particle onto the grid points of the bricks its support
 // reaches (never a dense grid), clipped inside the skin, and marched at φ = 0.
 #include "surface/marching_cubes.h"
+#include "surface/smooth.h"
 #include "surface/splat.h"
 
 #include "core/cpu.h"
@@ -149,15 +150,6 @@ struct CellIndex {
 
 }  // namespace
 
-namespace {
-
-// Taubin smoothing's adjacency (CSR: start, adj; fill a cursor per vertex) and vertex buffers.
-struct SmoothBuffers {
-  std::vector<std::uint32_t> start, adj, fill;
-  std::vector<Eigen::Vector3f> next;
-};
-
-}  // namespace
 
 struct SurfaceFieldCache::State {
   struct Entry {
@@ -182,7 +174,7 @@ struct SurfaceFieldCache::State {
   std::vector<std::pair<std::uint64_t, Entry>> fresh;  // evaluated in this extraction
   std::vector<std::pair<std::uint64_t, std::vector<float>>> fresh_clips;
   std::vector<detail::MarchBrick> march;  // the marching's per-brick buffers, kept
-  SmoothBuffers smooth;                   // and smoothing's
+  detail::SmoothBuffers smooth;           // and smoothing's
   SurfaceMesh spare;                      // a mesh handed back, whose buffers the next one takes
   std::vector<std::uint64_t> still_used;    // bricks whose still sums this extraction took
   std::vector<std::uint64_t> still_remade;  // and those it made anew in place
@@ -409,57 +401,6 @@ struct ParticleField {
   }
 };
 
-// Taubin's λ|μ smoothing (1995): a shrink step and an inflate step per pass, on the mesh's
-// vertex neighbours; normals become the area-weighted face normals.
-// `b` keeps the buffers from one frame's mesh to the next (in the field cache): allocating and
-// first touching a few megabytes afresh each frame took half of this function's time
-// (3.6 → 1.7 ms a frame at 25,000 vertices).
-void Smooth(SurfaceMesh& m, int passes, SmoothBuffers& b) {
-  const std::size_t nv = m.vertices.size();
-  auto& [start, adj, fill, next] = b;
-  start.assign(nv + 1, 0);
-  for (const auto& t : m.triangles) {
-    for (int e = 0; e < 3; ++e) start[t[e] + 1] += 2;
-  }
-  for (std::size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
-  adj.resize(start[nv]);
-  fill.assign(start.begin(), start.end() - 1);
-  for (const auto& t : m.triangles) {
-    for (int e = 0; e < 3; ++e) {
-      adj[fill[t[e]]++] = t[(e + 1) % 3];
-      adj[fill[t[e]]++] = t[(e + 2) % 3];
-    }
-  }
-  next.resize(nv);
-  for (int pass = 0; pass < 2 * passes; ++pass) {
-    const float f = pass % 2 == 0 ? 0.5f : -0.53f;
-    detail::ParallelFor("surface_smooth", nv, [&](std::size_t i) {
-      if (start[i + 1] == start[i]) {
-        next[i] = m.vertices[i];
-        return;
-      }
-      // The mean of the one ring: each neighbour once, as the corner after this vertex in one of
-      // its triangles (the mesh is closed and oriented: every edge's two triangles run it both
-      // ways), not twice with the corners before.
-      Eigen::Vector3f mean = Eigen::Vector3f::Zero();
-      for (std::uint32_t k = start[i]; k < start[i + 1]; k += 2) mean += m.vertices[adj[k]];
-      mean /= static_cast<float>((start[i + 1] - start[i]) / 2);
-      next[i] = m.vertices[i] + f * (mean - m.vertices[i]);
-    });
-    m.vertices.swap(next);
-  }
-  // A vertex's adjacency holds each of its triangles' other two corners in order: its
-  // area-weighted normal is the sum of those triangles' cross products, vertex by vertex.
-  detail::ParallelFor("surface_normals", nv, [&](std::size_t i) {
-    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-    const Eigen::Vector3f& xi = m.vertices[i];
-    for (std::uint32_t k = start[i]; k < start[i + 1]; k += 2) {
-      sum += (m.vertices[adj[k]] - xi).cross(m.vertices[adj[k + 1]] - xi);
-    }
-    if (sum.squaredNorm() > 0) m.normals[i] = sum.normalized();
-  });
-}
-
 }  // namespace
 
 double SurfaceMesh::Area() const {
@@ -514,7 +455,6 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
   const CellIndex stills(x, hardening, o.support, &still_index);
   // Bricks: those the support of some cell's particles reaches.
   const double brick = kBrick * o.voxel;
-  std::vector<std::uint64_t> keys;
   std::vector<BrickKey> bricks;
   {
     std::vector<std::pair<const CellIndex*, std::pair<std::uint32_t, std::uint32_t>>> ranges;
@@ -569,6 +509,7 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
         }
       }
     } else {
+      std::vector<std::uint64_t> keys;
       for (const auto& [b0, b1] : boxes) {
         for (std::int64_t z = b0[2]; z <= b1[2]; ++z) {
           for (std::int64_t y = b0[1]; y <= b1[1]; ++y) {
@@ -621,8 +562,8 @@ SurfaceMesh ExtractSurface(const std::vector<Eigen::Vector3d>& x, const std::vec
     std::erase_if(kept->clips, [&](const auto& e) { return !std::binary_search(live.begin(), live.end(), e.first); });
   }
   if (o.smoothing > 0) {
-    SmoothBuffers own;
-    Smooth(mesh, o.smoothing, kept ? kept->smooth : own);
+    detail::SmoothBuffers own;
+    detail::Smooth(mesh, o.smoothing, kept ? kept->smooth : own);
   }
   return mesh;
 }
