@@ -1,5 +1,6 @@
 // Helpers of the pair loops that run eight pairs at a time in AVX2 float lanes (DFSPH's factor
-// pass, surface tension's force, the implicit viscosity's preconditioner, the CFL pass).
+// pass, the equations of state's density and force, surface tension's force, the implicit
+// viscosity's preconditioner, the CFL pass).
 #pragma once
 
 #include "core/cpu.h"
@@ -28,6 +29,37 @@ __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint16_t* 
 }
 __attribute__((target("avx2"))) inline __m256i LoadIndices(const std::uint32_t* j) {
   return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j));
+}
+
+/// @brief Neighbour indices c … c + 7 of a list of m (c < m), and in `live` the lanes that hold
+/// one: past the list's end a lane repeats j[0], an index that can be gathered at.
+template <class Index>
+__attribute__((target("avx2"))) inline __m256i LoadLiveIndices(const Index* j, std::size_t c, std::size_t m,
+                                                              __m256i& live) {
+  const int count = static_cast<int>(m - c < 8 ? m - c : 8);
+  live = _mm256_cmpgt_epi32(_mm256_set1_epi32(count), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+  if (count == 8) return LoadIndices(j + c);
+  alignas(32) std::uint32_t tail[8];
+  for (int l = 0; l < 8; ++l) tail[l] = j[l < count ? c + l : 0];
+  return _mm256_load_si256(reinterpret_cast<const __m256i*>(tail));
+}
+
+/// @brief Writes the lanes of v that LoadLiveIndices(j, c, m, ·) marked live to out[c …]: a plain
+/// store for a full eight (AVX2's masked store is many times slower on some CPUs).
+__attribute__((target("avx2"))) inline void StoreLive(float* out, std::size_t c, std::size_t m, __m256 v) {
+  if (c + 8 <= m) {
+    _mm256_storeu_ps(out + c, v);
+    return;
+  }
+  alignas(32) float lanes[8];
+  _mm256_store_ps(lanes, v);
+  for (std::size_t l = 0; c + l < m; ++l) out[c + l] = lanes[l];
+}
+
+/// @brief Reads out[c …] into the live lanes (zero past m), as StoreLive wrote them.
+__attribute__((target("avx2"))) inline __m256 LoadLive(const float* in, std::size_t c, std::size_t m,
+                                                       __m256i live) {
+  return c + 8 <= m ? _mm256_loadu_ps(in + c) : _mm256_maskload_ps(in + c, live);
 }
 
 /// @brief Pairs k … k + 7 of a list of m: their neighbours' indices and the pairs' lengths, the
@@ -84,6 +116,38 @@ __attribute__((target("avx2"))) inline __m256 Offsets(const double* x, __m256i i
   const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_castsi256_si128(ia), all, 8));
   const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_extracti128_si256(ia, 1), all, 8));
   return _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
+}
+
+/// @brief x_i − x_j by axis for eight neighbours, as Offsets gives them, from scalar loads of the
+/// eight rows instead of gathers.
+__attribute__((target("avx2"))) inline void OffsetsByRows(const double* x, __m256i idx, const Eigen::Vector3d& xi,
+                                                          __m256 (&r)[3]) {
+  alignas(32) std::uint32_t j[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(j), idx);
+  const double* p[8];
+  for (int l = 0; l < 8; ++l) p[l] = x + 3 * std::size_t{j[l]};
+  for (int a = 0; a < 3; ++a) {
+    const __m256d xa = _mm256_set1_pd(xi[a]);
+    const __m256d lo = _mm256_sub_pd(xa, _mm256_setr_pd(p[0][a], p[1][a], p[2][a], p[3][a]));
+    const __m256d hi = _mm256_sub_pd(xa, _mm256_setr_pd(p[4][a], p[5][a], p[6][a], p[7][a]));
+    r[a] = _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
+  }
+}
+
+/// @brief The first three of four floats a row (rows[4j …]) for eight rows j, by axis: eight
+/// row loads and a transpose instead of three gathers.
+__attribute__((target("avx2"))) inline void LoadRows4(const float* rows, __m256i idx, __m256 (&out)[3]) {
+  alignas(32) std::uint32_t j[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(j), idx);
+  auto row = [&](int l) { return _mm_loadu_ps(rows + 4 * std::size_t{j[l]}); };
+  // Rows l and l + 4 share a register (low and high half); the 4×4 transpose then runs per half.
+  const __m256 r0 = _mm256_set_m128(row(4), row(0)), r1 = _mm256_set_m128(row(5), row(1));
+  const __m256 r2 = _mm256_set_m128(row(6), row(2)), r3 = _mm256_set_m128(row(7), row(3));
+  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
+  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+  out[0] = _mm256_shuffle_ps(t0, t2, 0x44);
+  out[1] = _mm256_shuffle_ps(t0, t2, 0xEE);
+  out[2] = _mm256_shuffle_ps(t1, t3, 0x44);
 }
 
 }  // namespace bleedsim::detail

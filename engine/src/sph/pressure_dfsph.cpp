@@ -55,9 +55,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   const std::size_t m8 = m & ~std::size_t{7};
   if (m8 == 0) return 0;
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
-  // The masked gathers (all lanes on), whose pass-through lanes are defined.
   const __m256 zero = _mm256_setzero_ps();
-  const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
@@ -66,13 +64,9 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   alignas(32) std::uint32_t jj[8];
   for (std::size_t c = 0; c < m8; c += 8) {
     const __m256i idx = LoadIndices(j + c);
-    const __m256i idx3 = _mm256_add_epi32(idx, _mm256_add_epi32(idx, idx));
-    const __m256i idx4 = _mm256_slli_epi32(idx, 2);  // the velocities are four floats a row
     __m256 r[3], vj[3];
-    for (int a = 0; a < 3; ++a) {
-      r[a] = Offsets(x, idx3, a, xi);
-      vj[a] = _mm256_mask_i32gather_ps(zero, vf, _mm256_add_epi32(idx4, _mm256_set1_epi32(a)), all_ps, 4);
-    }
+    OffsetsByRows(x, idx, xi, r);
+    LoadRows4(vf, idx, vj);  // the velocities are four floats a row
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));
     const __m256 inside = _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ);

@@ -24,31 +24,55 @@ class NeighborSearch final : public Stage {
 class DensityMueller2003 final : public Stage {
  public:
   const char* Name() const override { return "density"; }
+  /// @brief Where the CPU has AVX2, sums eight pairs at a time and keeps the pairs' offsets and
+  /// lengths (SimState::pair_delta, pair_length) for the pressure and viscosity passes after it.
   void Run(SimState& s) override;
+  /// @brief Whether the pair loop may use AVX2 (default true; tests compare with the portable one).
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
+
+ private:
+  bool vector_kernels_ = true;
+};
+
+/// @brief What the two equations of state's pressure stages share: the symmetric spiky force's
+/// pass over the pairs, eight pairs at a time in AVX2 lanes where the CPU has them.
+class EquationOfStatePressure : public Stage {
+ public:
+  const char* Name() const override { return "pressure"; }
+  /// @brief Whether the force's pair loop may use AVX2 where the CPU has it (default true; tests
+  /// turn it off to compare with the portable loop).
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
+
+ protected:
+  /// @brief p_i = eos(ρ_i) (negative clamped to 0) and the pressure and artificial viscosity
+  /// forces into ps.a.
+  template <class Eos>
+  void Force(SimState& s, Eos eos, double alpha);
+
+ private:
+  bool vector_kernels_ = true;
+  std::vector<float> p_over_rho2_;
+  std::vector<Eigen::Vector4f> v4_;  // the velocities in float, four a row, for the vector loop
 };
 
 /// @brief p = k(ρ − ρ0) [MCG03 eq. 12] and the symmetric spiky pressure force.
-class PressureMueller2003 final : public Stage {
+class PressureMueller2003 final : public EquationOfStatePressure {
  public:
   explicit PressureMueller2003(double k) : k_(k) {}
-  const char* Name() const override { return "pressure"; }
   void Run(SimState& s) override;
 
  private:
   double k_;
-  std::vector<float> p_over_rho2_;
 };
 
 /// @brief Tait p = B((ρ/ρ0)^γ − 1), γ = 7, B = ρ0 c²/γ [Becker & Teschner 2007].
-class PressureTait final : public Stage {
+class PressureTait final : public EquationOfStatePressure {
  public:
   explicit PressureTait(double b) : b_(b) {}
-  const char* Name() const override { return "pressure"; }
   void Run(SimState& s) override;
 
  private:
   double b_;
-  std::vector<float> p_over_rho2_;
 };
 
 /// @brief Divergence-free SPH [Bender & Koschier 2017]: Run() computes the density (in the same
@@ -90,6 +114,14 @@ class ViscosityUeda final : public Stage {
  public:
   const char* Name() const override { return "viscosity"; }
   void Run(SimState& s) override;
+  /// @brief Whether the pair loop may run eight pairs at a time in AVX2 lanes on the pressure
+  /// stage's lengths (default true; tests compare with the portable loop).
+  void SetVectorKernels(bool on) { vector_kernels_ = on; }
+
+ private:
+  bool vector_kernels_ = true;
+  // Per particle in float, four a row: its velocity, and m/ρ, μ·m/ρ and 1 where frozen.
+  std::vector<Eigen::Vector4f> velocity_, weight_;
 };
 
 /// @brief Implicit viscosity of [Weiler et al. 2018]: backward Euler on their eq. (12), solved by
