@@ -40,10 +40,10 @@ struct FactorSums {
 };
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-// The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), for the
-// first m − m mod 8 of a particle's pairs; the caller does the rest. The offsets are taken in
-// double and rounded, as in the scalar loop, and written with the lengths where out_delta is given;
-// the kernel sums are in float lanes. The pairs with moving neighbours are written from
+// The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), the last
+// eight masked to the pairs there are. The offsets are taken in double and rounded, as in the
+// scalar loop, and written with the lengths where out_delta is given; the kernel sums are in float
+// lanes (the scalar loop sums the density's in double). The pairs with moving neighbours are written from
 // out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen neighbour's gradient
 // goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
@@ -52,8 +52,6 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
     std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
     FactorSums& acc) {
-  const std::size_t m8 = m & ~std::size_t{7};
-  if (m8 == 0) return 0;
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
   const __m256 zero = _mm256_setzero_ps();
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
@@ -62,23 +60,26 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   const __m256 vthreshold = _mm256_set1_ps(threshold);
   alignas(32) float gx[8], gy[8], gz[8];
   alignas(32) std::uint32_t jj[8];
-  for (std::size_t c = 0; c < m8; c += 8) {
-    const __m256i idx = LoadIndices(j + c);
+  for (std::size_t c = 0; c < m; c += 8) {
+    __m256i live;
+    const __m256i idx = LoadLiveIndices(j, c, m, live);
+    const std::size_t count = std::min<std::size_t>(m - c, 8);
     __m256 r[3], vj[3];
     OffsetsByRows(x, idx, xi, r);
     LoadRows4(vf, idx, vj);  // the velocities are four floats a row
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));
-    const __m256 inside = _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ);
+    // (A lane past the list has no term.)
+    const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
     const __m256 valid = _mm256_and_ps(inside, _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
     const __m256 len = _mm256_sqrt_ps(r2);
     const __m256 q = _mm256_sub_ps(vh, len);
     const __m256 f = _mm256_and_ps(valid, _mm256_div_ps(_mm256_mul_ps(vscale, _mm256_mul_ps(q, q)), len));
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
-    _mm256_storeu_ps(out_len + c, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
+    StoreLive(out_len, c, m, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
     if (out_delta) {
-      for (int a = 0; a < 3; ++a) _mm256_storeu_ps(out_delta[a] + c, r[a]);
+      for (int a = 0; a < 3; ++a) StoreLive(out_delta[a], c, m, r[a]);
     }
     _mm256_store_ps(gx, g0);
     _mm256_store_ps(gy, g1);
@@ -91,15 +92,20 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
       fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
       fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
       const int frozen_bits = _mm256_movemask_ps(frozen);
-      for (int l = 0; l < 8; ++l) {
+      for (std::size_t l = 0; l < count; ++l) {
         out_j[out_count] = jj[l];
         out_g[out_count] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
         out_count += (frozen_bits >> l & 1) ^ 1;
       }
-    } else {
+    } else if (count == 8) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), idx);
       for (int l = 0; l < 8; ++l) out_g[out_count + l] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
       out_count += 8;
+    } else {
+      for (std::size_t l = 0; l < count; ++l) {
+        out_j[out_count] = j[c + l];
+        out_g[out_count++] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
+      }
     }
     sgx = _mm256_add_ps(sgx, g0);
     sgy = _mm256_add_ps(sgy, g1);
@@ -117,7 +123,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   acc.rate += HorizontalSum(srate);
   acc.kernel += HorizontalSum(skernel);
   acc.still += Eigen::Vector3f(HorizontalSum(fgx), HorizontalSum(fgy), HorizontalSum(fgz));
-  return m8;
+  return m;
 }
 #endif
 
