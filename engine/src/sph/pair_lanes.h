@@ -150,5 +150,19 @@ __attribute__((target("avx2"))) inline void LoadRows4(const float* rows, __m256i
   out[2] = _mm256_shuffle_ps(t1, t3, 0x44);
 }
 
+/// @brief Eight rows of four floats (x, y, z, 0) from three vectors by axis, LoadRows4's inverse:
+/// rows[l] for lane l, built by a transpose instead of lane by lane.
+__attribute__((target("avx2"))) inline void TransposeRows4(__m256 x, __m256 y, __m256 z, __m128 (&rows)[8]) {
+  const __m256 zero = _mm256_setzero_ps();
+  const __m256 t0 = _mm256_unpacklo_ps(x, y), t1 = _mm256_unpackhi_ps(x, y);
+  const __m256 t2 = _mm256_unpacklo_ps(z, zero), t3 = _mm256_unpackhi_ps(z, zero);
+  const __m256 r[4] = {_mm256_shuffle_ps(t0, t2, 0x44), _mm256_shuffle_ps(t0, t2, 0xEE),
+                       _mm256_shuffle_ps(t1, t3, 0x44), _mm256_shuffle_ps(t1, t3, 0xEE)};
+  for (int l = 0; l < 4; ++l) {
+    rows[l] = _mm256_castps256_ps128(r[l]);
+    rows[l + 4] = _mm256_extractf128_ps(r[l], 1);
+  }
+}
+
 }  // namespace bleedsim::detail
 #endif

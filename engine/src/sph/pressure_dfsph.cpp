@@ -58,7 +58,6 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
   const __m256 vthreshold = _mm256_set1_ps(threshold);
-  alignas(32) float gx[8], gy[8], gz[8];
   alignas(32) std::uint32_t jj[8];
   for (std::size_t c = 0; c < m; c += 8) {
     __m256i live;
@@ -81,9 +80,8 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     if (out_delta) {
       for (int a = 0; a < 3; ++a) StoreLive(out_delta[a], c, m, r[a]);
     }
-    _mm256_store_ps(gx, g0);
-    _mm256_store_ps(gy, g1);
-    _mm256_store_ps(gz, g2);
+    __m128 rows[8];
+    TransposeRows4(g0, g1, g2, rows);
     if constexpr (kAnyFrozen) {
       _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
       // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
@@ -94,17 +92,17 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
       const int frozen_bits = _mm256_movemask_ps(frozen);
       for (std::size_t l = 0; l < count; ++l) {
         out_j[out_count] = jj[l];
-        out_g[out_count] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
+        _mm_storeu_ps(out_g[out_count].data(), rows[l]);
         out_count += (frozen_bits >> l & 1) ^ 1;
       }
     } else if (count == 8) {
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), idx);
-      for (int l = 0; l < 8; ++l) out_g[out_count + l] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
+      for (int l = 0; l < 8; ++l) _mm_storeu_ps(out_g[out_count + l].data(), rows[l]);
       out_count += 8;
     } else {
       for (std::size_t l = 0; l < count; ++l) {
         out_j[out_count] = j[c + l];
-        out_g[out_count++] = Eigen::Vector4f(gx[l], gy[l], gz[l], 0.0f);
+        _mm_storeu_ps(out_g[out_count++].data(), rows[l]);
       }
     }
     sgx = _mm256_add_ps(sgx, g0);
