@@ -77,18 +77,17 @@ struct SimState {
   bool PairLengthsCurrent() const { return pair_length_step == step && pair_offset.size() == ps.Size() + 1; }
   /// @brief Whether pair_delta holds this step's offsets, in the order of its lists.
   bool PairDeltasCurrent() const { return pair_delta_step == step && PairLengthsCurrent(); }
-  /// @brief Sizes pair_offset, pair_length and pair_delta (where `deltas`) for this step's lists
-  /// and marks them current.
-  void PreparePairLengths() { PreparePairLengths(want_pair_delta); }
-  void PreparePairLengths(bool deltas) {
+  /// @brief Sizes pair_offset, pair_length and pair_delta for this step's lists and marks them
+  /// current.
+  void PreparePairLengths() {
     const std::size_t n = ps.Size();
     pair_offset.resize(n + 1);
     pair_offset[0] = 0;
     for (std::size_t i = 0; i < n; ++i) pair_offset[i + 1] = pair_offset[i] + grid.Neighbors(i).size();
     pair_length.resize(pair_offset[n]);
-    for (auto& axis : pair_delta) axis.resize(deltas ? pair_offset[n] : 0);
+    for (auto& axis : pair_delta) axis.resize(want_pair_delta ? pair_offset[n] : 0);
     pair_length_step = step;
-    pair_delta_step = deltas ? step : -1;  // (the caller fills them in this step)
+    pair_delta_step = want_pair_delta ? step : -1;  // (the pressure stage fills them in this step)
   }
 
   std::size_t emitted = 0;

@@ -1,6 +1,6 @@
 // Helpers of the pair loops that run eight pairs at a time in AVX2 float lanes (DFSPH's factor
-// pass, the equations of state's density and force, surface tension's force, the implicit
-// viscosity's preconditioner, the CFL pass).
+// pass, the equations of state's force, the explicit viscosity, surface tension's force, the
+// implicit viscosity's preconditioner, the CFL pass).
 #pragma once
 
 #include "core/cpu.h"

@@ -30,15 +30,14 @@ struct ForceInputs {
 
 // The force's pair loop eight pairs at a time (open axes only: no minimum image), the last eight
 // masked to the pairs there are, its terms summed in float lanes (the portable loop sums in double:
-// the same force within float rounding). kStored: the pairs' offsets and lengths are read from
-// delta and len, where the density's vector pass left them; otherwise they are taken from the
-// positions in double, rounded to float, and written to len and delta where these are given, as
-// the portable loop writes them. Adds Σ f_ij r_ij to sum (the force is −sum).
-template <bool kStored, class Index>
+// the same force within float rounding). The offsets are taken from the positions in double and
+// rounded to float; they and the lengths are written to delta_out and len_out where these are
+// given, as the portable loop writes them. Adds Σ f_ij r_ij to sum (the force is −sum).
+template <class Index>
 __attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t m, const ForceInputs& in,
                                                     const Eigen::Vector3d& xi, const Eigen::Vector4f& vi,
-                                                    float pi_rho2, float rho_i, float* len_io,
-                                                    float* const* delta_io, Eigen::Vector3d& sum) {
+                                                    float pi_rho2, float rho_i, float* len_out,
+                                                    float* const* delta_out, Eigen::Vector3d& sum) {
   const __m256 zero = _mm256_setzero_ps(), all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vh = _mm256_set1_ps(in.h), vav = _mm256_set1_ps(in.av), veps2 = _mm256_set1_ps(in.eps2);
   const __m256 vscale = _mm256_set1_ps(in.scale), vpi = _mm256_set1_ps(pi_rho2);
@@ -49,24 +48,17 @@ __attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t 
   for (std::size_t c = 0; c < m; c += 8) {
     __m256i live;
     const __m256i idx = LoadLiveIndices(j, c, m, live);
-    __m256 r[3], len;
-    if constexpr (kStored) {
-      for (int a = 0; a < 3; ++a) r[a] = LoadLive(delta_io[a], c, m, live);
-      len = LoadLive(len_io, c, m, live);
-    } else {
-      OffsetsByRows(in.x, idx, xi, r);
-    }
+    __m256 r[3];
+    OffsetsByRows(in.x, idx, xi, r);
     __m256 vj[3], vr = zero;
     LoadRows4(in.v, idx, vj);
     for (int a = 0; a < 3; ++a) vr = _mm256_add_ps(vr, _mm256_mul_ps(_mm256_sub_ps(vi_a[a], vj[a]), r[a]));
     const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
                                     _mm256_mul_ps(r[2], r[2]));
-    if constexpr (!kStored) {
-      len = _mm256_min_ps(vh, _mm256_sqrt_ps(r2));
-      if (len_io) StoreLive(len_io, c, m, len);
-      if (delta_io) {
-        for (int a = 0; a < 3; ++a) StoreLive(delta_io[a], c, m, r[a]);
-      }
+    const __m256 len = _mm256_min_ps(vh, _mm256_sqrt_ps(r2));
+    if (len_out) StoreLive(len_out, c, m, len);
+    if (delta_out) {
+      for (int a = 0; a < 3; ++a) StoreLive(delta_out[a], c, m, r[a]);
     }
     __m256 pair = _mm256_add_ps(vpi, _mm256_mask_i32gather_ps(zero, in.p_over_rho2, idx, all, 4));
     if (viscous) {
@@ -109,10 +101,8 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
   });
   const double av = alpha * s.sound_speed * s.spacing;
   const double eps2 = 0.01 * s.spacing * s.spacing;
-  // The density's vector pass may have kept the pairs' offsets and lengths of this step.
-  const bool stored = vector && s.PairDeltasCurrent();
-  const bool lengths = s.want_pair_length || stored, deltas = lengths && s.want_pair_delta;
-  if (lengths && !stored) s.PreparePairLengths();
+  const bool lengths = s.want_pair_length, deltas = lengths && s.want_pair_delta;
+  if (lengths) s.PreparePairLengths();
   const double h = s.h, spiky = s.kernels.SpikyGradConstant();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   const ForceInputs in{ps.x[0].data(),
@@ -135,17 +125,11 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
       if (vector) {
         Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-        if (stored) {
-          float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0, s.pair_delta[2].data() + k0};
-          ForcePairsAvx2<true>(j, nb.size(), in, ps.x[i], v4_[i], p_over_rho2_[i], ps.rho[i], s.pair_length.data() + k0,
-                               delta, sum);
-        } else {
-          float* const delta[3] = {deltas ? s.pair_delta[0].data() + k0 : nullptr,
-                                   deltas ? s.pair_delta[1].data() + k0 : nullptr,
-                                   deltas ? s.pair_delta[2].data() + k0 : nullptr};
-          ForcePairsAvx2<false>(j, nb.size(), in, ps.x[i], v4_[i], p_over_rho2_[i], ps.rho[i],
-                                lengths ? s.pair_length.data() + k0 : nullptr, deltas ? delta : nullptr, sum);
-        }
+        float* const delta[3] = {deltas ? s.pair_delta[0].data() + k0 : nullptr,
+                                 deltas ? s.pair_delta[1].data() + k0 : nullptr,
+                                 deltas ? s.pair_delta[2].data() + k0 : nullptr};
+        ForcePairsAvx2(j, nb.size(), in, ps.x[i], v4_[i], p_over_rho2_[i], ps.rho[i],
+                       lengths ? s.pair_length.data() + k0 : nullptr, deltas ? delta : nullptr, sum);
         acc -= sum;
         c = nb.size();
       }
@@ -155,7 +139,7 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
         const double r2 = r.squaredNorm();
         const double len = std::min(h, std::sqrt(r2));
         // The distance, for the explicit viscosity that follows.
-        if (lengths && !stored) {
+        if (lengths) {
           if (deltas) {
             for (int a = 0; a < 3; ++a) s.pair_delta[a][k0 + c] = static_cast<float>(r[a]);
           }

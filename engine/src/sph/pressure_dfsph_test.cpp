@@ -1,5 +1,5 @@
 // The AVX2 pair loops against the portable ones (DFSPH's factor pass, the equations of state's
-// density, force and explicit viscosity, surface tension's force, the implicit viscosity's
+// force and the explicit viscosity, surface tension's force, the implicit viscosity's
 // preconditioner and iterations, the CFL pass), on a jittered, moving block of
 // water beside two walls; and the pairs' offsets and the colour gradient taken on them.
 #include "sph/color_field.h"
@@ -132,12 +132,12 @@ TEST(PairOffsets, BothPressureStagesKeepThemWhereWanted) {
 }
 
 TEST(EquationOfState, VectorDensityForceAndViscosityLoopsMatchThePortableLoops) {
-  // The density's pass (which keeps the pairs' offsets), Tait's pressure force with the artificial
-  // viscosity and the explicit viscosity on the lengths, eight pairs at a time, against the
-  // portable loops; and the force's own vector pass where no density pass kept the offsets.
+  // Tait's pressure force with the artificial viscosity (which keeps the pairs' lengths, and their
+  // offsets where wanted) and the explicit viscosity on the lengths, eight pairs at a time, against
+  // the portable loops.
   for (const bool scab : {false, true}) {
-    for (const bool kept : {true, false}) {
-      SCOPED_TRACE(std::string(scab ? "with scab" : "without scab") + (kept ? "" : ", offsets not kept"));
+    for (const bool offsets : {false, true}) {
+      SCOPED_TRACE(std::string(scab ? "with scab" : "without scab") + (offsets ? ", offsets kept" : ""));
       Block vector(scab), portable(scab);
       std::mt19937 rng(3);
       std::uniform_real_distribution<float> mu(0.001f, 0.1f);
@@ -145,27 +145,17 @@ TEST(EquationOfState, VectorDensityForceAndViscosityLoopsMatchThePortableLoops) 
         b->scene.fluid.artificial_viscosity = 0.1;
         b->s.sound_speed = 20.0;
         b->s.want_pair_length = true;  // the explicit viscosity reads the lengths
-        b->s.want_pair_delta = false;  // (a dam break: no stage reads the offsets)
+        b->s.want_pair_delta = offsets;  // (a dam break: no stage reads them)
         std::fill(b->s.ps.rho.begin(), b->s.ps.rho.end(), 1000.0f);  // scab's, as it froze
       }
       for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) vector.s.ps.mu[i] = portable.s.ps.mu[i] = mu(rng);
-      DensityMueller2003 da, db;
+      DensityMueller2003 density;
       PressureTait pa(1e5), pb(1e5);
       ViscosityUeda va, vb;
-      da.SetVectorKernels(kept);
-      db.SetVectorKernels(false);
       pb.SetVectorKernels(false);
       vb.SetVectorKernels(false);
-      da.Run(vector.s);
-      db.Run(portable.s);
-      ASSERT_EQ(vector.s.PairDeltasCurrent(), kept);
-      double rho_err = 0;
-      for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
-        rho_err = std::max(rho_err, std::abs(double(vector.s.ps.rho[i]) - portable.s.ps.rho[i]) / 1000.0);
-      }
-      EXPECT_LT(rho_err, 1e-6);
-      // The same densities on both sides from here: the force's and the viscosity's loops alone.
-      vector.s.ps.rho = portable.s.ps.rho;
+      density.Run(vector.s);
+      density.Run(portable.s);
       auto compare = [&](const char* what, double at_least) {
         double largest = 0, err = 0;
         for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
@@ -185,6 +175,12 @@ TEST(EquationOfState, VectorDensityForceAndViscosityLoopsMatchThePortableLoops) 
         len_err = std::max(len_err, double(std::abs(vector.s.pair_length[k] - portable.s.pair_length[k])));
       }
       EXPECT_LT(len_err, 1e-6);
+      ASSERT_EQ(vector.s.PairDeltasCurrent(), offsets);
+      for (int a = 0; a < 3 && offsets; ++a) {
+        for (std::size_t k = 0; k < vector.s.pair_length.size(); ++k) {
+          ASSERT_NEAR(vector.s.pair_delta[a][k], portable.s.pair_delta[a][k], 1e-7f) << a << " " << k;
+        }
+      }
       for (Block* b : {&vector, &portable}) std::fill(b->s.ps.a.begin(), b->s.ps.a.end(), Eigen::Vector3f::Zero());
       va.Run(vector.s);
       vb.Run(portable.s);

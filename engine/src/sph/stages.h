@@ -24,14 +24,7 @@ class NeighborSearch final : public Stage {
 class DensityMueller2003 final : public Stage {
  public:
   const char* Name() const override { return "density"; }
-  /// @brief Where the CPU has AVX2, sums eight pairs at a time and keeps the pairs' offsets and
-  /// lengths (SimState::pair_delta, pair_length) for the pressure and viscosity passes after it.
   void Run(SimState& s) override;
-  /// @brief Whether the pair loop may use AVX2 (default true; tests compare with the portable one).
-  void SetVectorKernels(bool on) { vector_kernels_ = on; }
-
- private:
-  bool vector_kernels_ = true;
 };
 
 /// @brief What the two equations of state's pressure stages share: the symmetric spiky force's
