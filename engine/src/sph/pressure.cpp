@@ -88,7 +88,7 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
   const std::size_t n = ps.Size();
   bool vector = false;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-  vector = vector_kernels_ && !s.grid.AnyPeriodic() && CpuHasAvx2();
+  vector = vector_kernels_ && n > 0 && !s.grid.AnyPeriodic() && CpuHasAvx2();
 #endif
   p_over_rho2_.resize(n);
   v4_.resize(vector ? n : 0);
@@ -105,8 +105,8 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
   if (lengths) s.PreparePairLengths();
   const double h = s.h, spiky = s.kernels.SpikyGradConstant();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-  const ForceInputs in{ps.x[0].data(),
-                       v4_.empty() ? nullptr : v4_[0].data(),
+  const ForceInputs in{vector ? ps.x[0].data() : nullptr,
+                       vector ? v4_[0].data() : nullptr,
                        p_over_rho2_.data(),
                        ps.rho.data(),
                        static_cast<float>(h),
