@@ -71,7 +71,8 @@ __attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t 
     const __m256 q = _mm256_sub_ps(vh, len);
     // A pair at one point (length 0) has no direction and no term; nor has a lane past the list.
     const __m256 on = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(len, zero, _CMP_GT_OQ));
-    const __m256 f = _mm256_and_ps(on, _mm256_div_ps(_mm256_mul_ps(_mm256_mul_ps(vscale, pair), _mm256_mul_ps(q, q)), len));
+    const __m256 term = _mm256_mul_ps(_mm256_mul_ps(vscale, pair), _mm256_mul_ps(q, q));
+    const __m256 f = _mm256_and_ps(on, _mm256_div_ps(term, len));
     for (int a = 0; a < 3; ++a) acc[a] = _mm256_add_ps(acc[a], _mm256_mul_ps(f, r[a]));
   }
   for (int a = 0; a < 3; ++a) sum[a] += HorizontalSum(acc[a]);

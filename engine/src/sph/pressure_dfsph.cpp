@@ -43,9 +43,9 @@ struct FactorSums {
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), the last
 // eight masked to the pairs there are. The offsets are taken in double and rounded, as in the
 // scalar loop, and written with the lengths where out_delta is given; the kernel sums are in float
-// lanes (the scalar loop sums the density's in double). The pairs with moving neighbours are written from
-// out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen neighbour's gradient
-// goes to acc.still instead.
+// lanes (the scalar loop sums the density's in double). The pairs with moving neighbours are
+// written from out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen
+// neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,

@@ -86,9 +86,10 @@ void ViscosityUeda::Run(SimState& s) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
       const auto nb = s.grid.Neighbors(i);
       nb.Visit([&](const auto* j) {
-        const Eigen::Vector3f sum = LaplacianPairsAvx2(j, nb.size(), s.pair_length.data() + s.pair_offset[i],
-                                                       velocity_[0].data(), weight_[0].data(), velocity_[i],
-                                                       ps.mu[i], static_cast<float>(s.h), static_cast<float>(lap_scale));
+        const Eigen::Vector3f sum =
+            LaplacianPairsAvx2(j, nb.size(), s.pair_length.data() + s.pair_offset[i], velocity_[0].data(),
+                               weight_[0].data(), velocity_[i], ps.mu[i], static_cast<float>(s.h),
+                               static_cast<float>(lap_scale));
         acc = sum.cast<double>();
       });
 #endif
