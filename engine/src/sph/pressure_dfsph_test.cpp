@@ -131,7 +131,7 @@ TEST(PairOffsets, BothPressureStagesKeepThemWhereWanted) {
   }
 }
 
-TEST(EquationOfState, VectorDensityForceAndViscosityLoopsMatchThePortableLoops) {
+TEST(EquationOfState, VectorForceAndViscosityLoopsMatchThePortableLoops) {
   // Tait's pressure force with the artificial viscosity (which keeps the pairs' lengths, and their
   // offsets where wanted) and the explicit viscosity on the lengths, eight pairs at a time, against
   // the portable loops.
