@@ -107,19 +107,9 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
   return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
 }
 
-/// @brief Axis a of x_i − x_j for eight neighbours (idx3 = 3j), taken in double and rounded to float.
-__attribute__((target("avx2"))) inline __m256 Offsets(const double* x, __m256i idx3, int a,
-                                                      const Eigen::Vector3d& xi) {
-  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), zero = _mm256_setzero_pd();
-  const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
-  const __m256d xa = _mm256_set1_pd(xi[a]);
-  const __m256d lo = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_castsi256_si128(ia), all, 8));
-  const __m256d hi = _mm256_sub_pd(xa, _mm256_mask_i32gather_pd(zero, x, _mm256_extracti128_si256(ia, 1), all, 8));
-  return _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
-}
-
-/// @brief x_i − x_j by axis for eight neighbours, as Offsets gives them, from scalar loads of the
-/// eight rows instead of gathers.
+/// @brief x_i − x_j by axis for eight neighbours, taken in double and rounded to float (as the
+/// portable loops round Delta()), from scalar loads of the eight rows: on some CPUs (AMD's Zen) the
+/// gathers cost more than the loads they replace.
 __attribute__((target("avx2"))) inline void OffsetsByRows(const double* x, __m256i idx, const Eigen::Vector3d& xi,
                                                           __m256 (&r)[3]) {
   alignas(32) std::uint32_t j[8];

@@ -126,9 +126,8 @@ void EquationOfStatePressure::Force(SimState& s, Eos eos, double alpha) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
       if (vector) {
         Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-        float* const delta[3] = {deltas ? s.pair_delta[0].data() + k0 : nullptr,
-                                 deltas ? s.pair_delta[1].data() + k0 : nullptr,
-                                 deltas ? s.pair_delta[2].data() + k0 : nullptr};
+        float* delta[3] = {nullptr, nullptr, nullptr};
+        for (int a = 0; a < 3 && deltas; ++a) delta[a] = s.pair_delta[a].data() + k0;
         ForcePairsAvx2(j, nb.size(), in, ps.x[i], v4_[i], p_over_rho2_[i], ps.rho[i],
                        lengths ? s.pair_length.data() + k0 : nullptr, deltas ? delta : nullptr, sum);
         acc -= sum;
