@@ -187,6 +187,10 @@ class Simulation {
   /// wound models), links the implicit solvers into the integration, and sets what steps take
   /// from the scene (the freeze threshold).
   void AssembleStages();
+  /// @brief One step of Step(), the wounds' models left running beside the next one.
+  void StepStages(double t_limit);
+  /// @brief Waits for the wounds' models (see StepStages()).
+  void JoinWounds();
 
   std::unique_ptr<detail::SimState> state_;
   std::vector<std::unique_ptr<detail::Stage>> stages_;

@@ -290,13 +290,32 @@ std::vector<WoundInfo> Simulation::Wounds() const {
 
 Simulation::~Simulation() {
   try {
+    JoinWounds();
+  } catch (const std::exception&) {
+    // Its error was the step's; the simulation goes now.
+  }
+  try {
     FinishSurface();  // a frame's surface still building reads the state's skin and cache
   } catch (const std::exception&) {
     // Its error was the frame's; the simulation goes now.
   }
 }
 
+void Simulation::JoinWounds() {
+  if (impl_->wounds) impl_->arena.execute([&] { impl_->wounds->Join(); });
+}
+
 void Simulation::Step(double t_limit) {
+  try {
+    StepStages(t_limit);
+  } catch (...) {
+    JoinWounds();
+    throw;
+  }
+  JoinWounds();
+}
+
+void Simulation::StepStages(double t_limit) {
   SimState& s = *state_;
   s.t_limit = t_limit;
   const double solve_before = s.viscosity_seconds;
@@ -339,11 +358,18 @@ FrameStats Simulation::AdvanceFrame() {
   const auto t0 = std::chrono::steady_clock::now();
   st.dt_min = std::numeric_limits<double>::infinity();
   const double t_begin = s.t;
-  while (s.t < target) {
-    Step(target);
-    ++st.steps;
-    st.dt_min = std::min(st.dt_min, s.dt);
+  // The wounds' models step beside the next step (StepStages()); the frame waits for the last.
+  try {
+    while (s.t < target) {
+      StepStages(target);
+      ++st.steps;
+      st.dt_min = std::min(st.dt_min, s.dt);
+    }
+  } catch (...) {
+    JoinWounds();
+    throw;
   }
+  JoinWounds();
   ++impl_->frame;
   st.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   st.frame = impl_->frame;

@@ -153,6 +153,39 @@ TEST(Threads, TwoThreadsRunAsOneDoesToTheBit) {
   EXPECT_EQ(ExpectSameRun(one, two, 4), 0u) << "not bitwise equal on one thread and two";
 }
 
+TEST(Threads, AWoundsModelSteppedBesideTheStepsBleedsAsOnOneThread) {
+  // On two threads a wound's internal model steps as a task beside the next surface step; what
+  // it bleeds comes out at that step's end on any number of threads, at the same points.
+  json doc = TiltedPlane();
+  doc["wounds"] = json::array({kCut});
+  Simulation one(LoadScene(doc), SimulationOptions{1, nullptr});
+  Simulation two(LoadScene(doc), SimulationOptions{2, nullptr});
+  EXPECT_EQ(ExpectSameRun(one, two, 8), 0u) << "not bitwise equal on one thread and two";
+  EXPECT_GT(two.Particles().Size(), 20u) << "the cut should have bled by now";
+  EXPECT_GT(two.Wounds().at(0).in_vivo, 0u);
+}
+
+TEST(Threads, StepsOneAtATimeBleedAsWholeFramesDo) {
+  // Step() waits for the wounds' models at its end, AdvanceFrame() only at the frame's: the
+  // emissions are the same.
+  json doc = TiltedPlane();
+  doc["wounds"] = json::array({kCut});
+  Simulation frames(LoadScene(doc), SimulationOptions{2, nullptr});
+  Simulation steps(LoadScene(doc), SimulationOptions{2, nullptr});
+  for (int k = 0; k < 6; ++k) {
+    frames.AdvanceFrame();
+    const double target = steps.FrameTime(k + 1);
+    while (steps.Time() < target) steps.Step(target);
+    ASSERT_EQ(steps.Particles().Size(), frames.Particles().Size()) << "frame " << k + 1;
+    ASSERT_EQ(steps.TotalSteps(), frames.TotalSteps());
+    for (std::size_t i = 0; i < frames.Particles().Size(); ++i) {
+      ASSERT_EQ(steps.Particles().x[i], frames.Particles().x[i]) << "frame " << k + 1 << ", particle " << i;
+    }
+  }
+  EXPECT_GT(frames.Particles().Size(), 20u) << "the cut should have bled by now";
+  EXPECT_EQ(steps.Wounds().at(0).emitted, frames.Wounds().at(0).emitted);
+}
+
 TEST(Checkpoint, GarbageOrTruncatedStreamIsRefusedAndLeavesTheSimulationAsItWas) {
   Simulation a(LoadScene({{"fluid", {{"surface_tension", 0.0}}},
                           {"blocks", {{{"min", {0, 0, 0}}, {"max", {0.004, 0.004, 0.004}}}}}}));

@@ -130,15 +130,21 @@ double WoundModel::HeldVolume() const {
   return held;
 }
 
+void WoundsStage::Join() {
+  if (!running_) return;
+  running_ = false;
+  models_->wait();
+}
+
 void WoundsStage::Run(SimState& s) {
+  Join();
   // The surface particles near each open wound, for the room check and clotting at its opening.
   nearby_.resize(wounds_.size());
   std::vector<std::pair<Vector3d, Vector3d>> boxes(wounds_.size());
   std::vector<std::size_t> active;
   for (std::size_t w = 0; w < wounds_.size(); ++w) {
     nearby_[w].Clear(std::max(s.h, 1.5 * s.spacing));  // the kernel and the clotting reach
-    wounds_[w]->OpenOrClose(s);
-    if (!wounds_[w]->Active()) continue;
+    if (!wounds_[w]->Active() && !wounds_[w]->Opens(s)) continue;
     wounds_[w]->Bounds(4.0 * s.spacing, boxes[w].first, boxes[w].second);
     active.push_back(w);
   }
@@ -152,7 +158,23 @@ void WoundsStage::Run(SimState& s) {
       }
     }
   }
-  for (std::size_t w = 0; w < wounds_.size(); ++w) wounds_[w]->Advance(s, nearby_[w]);
+  // What the models bled over the last step comes out (before a wound at its stop closes), then
+  // they take this one.
+  for (const std::size_t w : active) {
+    if (wounds_[w]->Active()) wounds_[w]->Emit(s, nearby_[w]);
+    wounds_[w]->OpenOrClose(s);
+    wounds_[w]->Prepare(s, nearby_[w]);
+  }
+  if (active.empty()) return;
+  auto step = [this, active] {
+    for (const std::size_t w : active) wounds_[w]->StepModel();
+  };
+  if (!overlap_) {
+    step();
+    return;
+  }
+  models_->run(step);
+  running_ = true;
 }
 
 }  // namespace bleedsim::detail

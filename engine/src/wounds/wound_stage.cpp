@@ -195,36 +195,38 @@ void WoundModel::OpenOrClose(const SimState& s) {
   if (active_ && s.t >= params_.stop) Close();
 }
 
-void WoundModel::Advance(SimState& s, NearbyParticles& nearby) {
+void WoundModel::Prepare(const SimState& s, const NearbyParticles& nearby) {
   if (!active_) return;
-  const double t_end = s.t + s.dt;
   if (steps_++ % kOpenInterval == 0 && s.scene.hardening.enabled) UpdateOpenFraction(s, nearby);
+  span_ = {s.t, s.dt, std::max(s.t, params_.start), std::min(s.t + s.dt, params_.stop), true};
+}
 
+void WoundModel::StepModel() {
+  if (!span_.waiting) return;
+  span_.waiting = false;
+  const double t_end = span_.t + span_.dt;
   const double crossed_before = bled_volume_ + HeldVolume();
   // The internal model steps at its own step: it waits until that much time has gathered (its
   // blood is slow), then takes whole steps of it and keeps the rest for the next surface step,
   // so that a surface step a little longer than its own costs one step of it, not two halves.
   // At the wound's stop it catches up to the present in equal substeps.
-  const double t0 = std::max(s.t, params_.start);
-  const double t_now = std::min(t_end, params_.stop);
-  pending_time_ += std::max(0.0, t_now - t0);
+  pending_time_ += std::max(0.0, span_.to - span_.from);
   const double dt_in = 0.3 * sigma_ / (sound_speed_ + max_speed_);
   if (pending_time_ >= dt_in || t_end >= params_.stop) {
     const bool flush = t_end >= params_.stop;
     const int substeps = flush ? std::max(1, static_cast<int>(std::ceil(pending_time_ / dt_in - 1e-9)))
                                : static_cast<int>(std::floor(pending_time_ / dt_in));
     const double h = flush ? pending_time_ / substeps : dt_in;
-    const double t_from = t_now - pending_time_;
+    const double t_from = span_.to - pending_time_;
     for (int k = 0; k < substeps; ++k) Substep(h, t_from + (k + 0.5) * h);
     pending_time_ = flush ? 0.0 : std::max(0.0, pending_time_ - substeps * h);
   }
   const double crossed = bled_volume_ + HeldVolume() - crossed_before;
-  if (s.dt > 0) {
-    const double blend = 1.0 - std::exp(-s.dt / kRateTime);
-    rate_ += (crossed / s.dt - rate_) * blend;
+  if (span_.dt > 0) {
+    const double blend = 1.0 - std::exp(-span_.dt / kRateTime);
+    rate_ += (crossed / span_.dt - rate_) * blend;
   }
   model_rate_ = ModelRate(DriveAt(t_end));
-  Emit(s, nearby);
 }
 
 void WoundModel::Substep(double h, double t) {

@@ -10,6 +10,8 @@
 
 #include <Eigen/Core>
 
+#include <tbb/task_group.h>
+
 #include <cmath>
 #include <memory>
 #include <unordered_map>
@@ -69,9 +71,16 @@ class WoundModel {
 
   /// @brief Opens the wound when the step reaches its start, closes it at its stop.
   void OpenOrClose(const SimState& s);
-  /// @brief Steps the internal model over the step dt and emits surface particles. `nearby`
-  /// holds the surface particles near the wound.
-  void Advance(SimState& s, NearbyParticles& nearby);
+  /// @brief Whether OpenOrClose() opens the wound in this step.
+  bool Opens(const SimState& s) const { return !opened_ && s.t + s.dt > params_.start; }
+  /// @brief Takes the step [t, t + dt] for the internal model to cover, and the clotting at the
+  /// opening from the surface particles near the wound (`nearby`), which the model reads.
+  void Prepare(const SimState& s, const NearbyParticles& nearby);
+  /// @brief Steps the internal model over the step Prepare() took (nothing if none). It touches
+  /// the model alone, so it may run beside the next surface step.
+  void StepModel();
+  /// @brief Emits surface particles from the blood the model has bled, where there is room.
+  void Emit(SimState& s, NearbyParticles& nearby);
   /// @brief Axis-aligned bounds of the path, widened by `margin`.
   void Bounds(double margin, Eigen::Vector3d& lo, Eigen::Vector3d& hi) const;
   bool Active() const { return active_; }
@@ -99,7 +108,6 @@ class WoundModel {
   void Close();
   void Substep(double h, double t);
   double HeldVolume() const;  ///< m³ out of the model, not yet emitted
-  void Emit(SimState& s, NearbyParticles& nearby);
   bool EmitAt(SimState& s, int bucket, NearbyParticles& nearby);
   void UpdateOpenFraction(const SimState& s, const NearbyParticles& nearby);
   double WidthAt(double s) const;
@@ -135,6 +143,13 @@ class WoundModel {
   std::vector<double> open_fraction_;
   long steps_ = 0;
   double pending_time_ = 0.0;  // s gathered since the internal model last stepped
+  // The surface step Prepare() took for StepModel(): its start and length, the stretch of it
+  // the wound is open, and whether one is waiting.
+  struct Span {
+    double t = 0.0, dt = 0.0, from = 0.0, to = 0.0;
+    bool waiting = false;
+  };
+  Span span_;
   double max_speed_ = 0.0;     // m/s, fastest in-vivo particle of the last substep
 
   // In-vivo particles: position (s, n) and velocity.
@@ -166,13 +181,23 @@ WoundInfo DescribeWound(int index, const WoundParams& params, const WoundPath& p
 class WoundsStage final : public Stage {
  public:
   const char* Name() const override { return "wounds"; }
+  /// @brief Emits the blood the wounds' models bled over the last step, then starts their
+  /// models on this one, as a task beside the next step: what the models bleed in a step comes
+  /// out on the skin at the end of the next (a step, about a millisecond, later). Join() waits
+  /// for the task; call it, inside the arena the stage runs in, before anything else reads or
+  /// changes the wounds.
   void Run(SimState& s) override;
+  /// @brief Waits for the wounds' models to finish the step they were started on (rethrows an
+  /// error of theirs).
+  void Join();
   void Add(std::unique_ptr<WoundModel> wound) { wounds_.push_back(std::move(wound)); }
   const std::vector<std::unique_ptr<WoundModel>>& Wounds() const { return wounds_; }
   /// @brief Sets every wound's viscosity (see WoundModel::SetViscosity).
   void SetViscosity(double mu) {
     for (auto& w : wounds_) w->SetViscosity(mu);
   }
+  /// @brief Whether the models run beside the next step (default) or at once, in Run().
+  void SetOverlap(bool on) { overlap_ = on; }
   /// @brief Writes the wound count and each wound's state.
   void Save(BinaryWriter& out) const;
   /// @brief Reads what Save() wrote; on error every wound is left as it was.
@@ -182,6 +207,10 @@ class WoundsStage final : public Stage {
  private:
   std::vector<std::unique_ptr<WoundModel>> wounds_;
   std::vector<NearbyParticles> nearby_;
+  // (Held by pointer: a task group's destructor may throw, which a stage's may not.)
+  std::unique_ptr<tbb::task_group> models_ = std::make_unique<tbb::task_group>();
+  bool running_ = false;  // models_ holds the models' step
+  bool overlap_ = true;
 };
 
 }  // namespace bleedsim::detail
