@@ -18,25 +18,13 @@ void ParticleStore::Resize(std::size_t n) {
 }
 
 void ParticleStore::Permute(const std::vector<std::uint32_t>& order) {
-  // In place, cycle by cycle: no second copy of a column is ever held.
-  std::vector<bool> done(order.size());
+  // Column by column, gathered into a copy that then takes the column's place: the cycles of an
+  // in-place permutation cost a random write and a flag a particle besides the random read, and
+  // the copy is one column's at a time.
   ForEachColumn([&](std::string_view, auto& column) {
-    done.assign(order.size(), false);
-    for (std::size_t start = 0; start < order.size(); ++start) {
-      if (done[start] || order[start] == start) continue;
-      auto carried = column[start];
-      std::size_t k = start;
-      while (true) {
-        done[k] = true;
-        const std::size_t from = order[k];
-        if (from == start) {
-          column[k] = carried;
-          break;
-        }
-        column[k] = column[from];
-        k = from;
-      }
-    }
+    std::decay_t<decltype(column)> permuted(order.size());
+    for (std::size_t k = 0; k < order.size(); ++k) permuted[k] = column[order[k]];
+    column.swap(permuted);
   });
 }
 
