@@ -166,14 +166,9 @@ void WoundsStage::Run(SimState& s) {
     wounds_[w]->Prepare(s, nearby_[w]);
   }
   if (active.empty()) return;
-  auto step = [this, active] {
+  models_->run([this, active] {
     for (const std::size_t w : active) wounds_[w]->StepModel();
-  };
-  if (!overlap_) {
-    step();
-    return;
-  }
-  models_->run(step);
+  });
   running_ = true;
 }
 

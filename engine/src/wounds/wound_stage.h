@@ -196,8 +196,6 @@ class WoundsStage final : public Stage {
   void SetViscosity(double mu) {
     for (auto& w : wounds_) w->SetViscosity(mu);
   }
-  /// @brief Whether the models run beside the next step (default) or at once, in Run().
-  void SetOverlap(bool on) { overlap_ = on; }
   /// @brief Writes the wound count and each wound's state.
   void Save(BinaryWriter& out) const;
   /// @brief Reads what Save() wrote; on error every wound is left as it was.
@@ -210,7 +208,6 @@ class WoundsStage final : public Stage {
   // (Held by pointer: a task group's destructor may throw, which a stage's may not.)
   std::unique_ptr<tbb::task_group> models_ = std::make_unique<tbb::task_group>();
   bool running_ = false;  // models_ holds the models' step
-  bool overlap_ = true;
 };
 
 }  // namespace bleedsim::detail
