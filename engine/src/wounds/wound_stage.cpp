@@ -191,7 +191,7 @@ void WoundModel::Bounds(double margin, Vector3d& lo, Vector3d& hi) const {
 }
 
 void WoundModel::OpenOrClose(const SimState& s) {
-  if (!opened_ && s.t + s.dt > params_.start) Open();
+  if (Opens(s)) Open();
   if (active_ && s.t >= params_.stop) Close();
 }
 
