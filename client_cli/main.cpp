@@ -24,10 +24,11 @@ nlohmann::json DambreakJson(double radius) {
   const int n = coarse ? 19 : 39;
   const double x0 = coarse ? -1.90 : -1.925, y0 = coarse ? 0.10 : 0.075, z0 = coarse ? -0.45 : -0.475;
   const double side = n * dx;
-  // With --set fluid.pressure="dfsph", DFSPH stops at a mean density error of 0.05 %, the target
-  // of the SPlisHSPlasH figures it is compared with.
+  // With --set fluid.pressure="dfsph", DFSPH's constant-density solve stops at a mean density
+  // error of 0.05 %, the target of the SPlisHSPlasH figures it is compared with, and its
+  // divergence-free solve at a mean dt·(Dρ/Dt)/ρ0 of 0.1 %, SPlisHSPlasH's default for that solve.
   return {{"fluid", {{"spacing", dx}, {"rest_density", 1000.0}, {"viscosity", 10.0}, {"surface_tension", 0.0},
-                     {"pressure_tolerance", 0.0005}}},
+                     {"pressure_tolerance", 0.0005}, {"divergence_tolerance", 0.001}}},
           {"blocks", {{{"min", {x0 - 0.5 * dx, y0 - 0.5 * dx, z0 - 0.5 * dx}},
                        {"max", {x0 - 0.5 * dx + side, y0 - 0.5 * dx + side, z0 - 0.5 * dx + side}}}}},
           {"gravity", {0.0, -9.81, 0.0}},

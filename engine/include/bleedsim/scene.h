@@ -40,6 +40,7 @@ struct FluidParams {
   double surface_tension = 0.055;  ///< N/m
   std::string pressure = "tait";   ///< "mcg03", "tait" or "dfsph"
   double pressure_tolerance = 0.001;  ///< dfsph: mean density error target
+  double divergence_tolerance = 0.001;  ///< dfsph: divergence solve's mean dt·(Dρ/Dt)/ρ0 target
   int pressure_max_iterations = 100;  ///< dfsph: iteration cap per solve
   std::string viscosity_solver = "explicit";  ///< "explicit" or "implicit"
   double viscosity_tolerance = 1e-4;   ///< implicit: relative residual of the CG solve

@@ -72,7 +72,10 @@ std::vector<ParamSpec> MakeTable() {
        "divergence-free SPH of Bender & Koschier 2017, whose steps are limited by the flow speed "
        "(CFL), not a sound speed."},
       Live({"/fluid/pressure_tolerance", T::kNumber, 0.001, "", 1e-6, 0.1, {},
-            "dfsph: mean relative density error at which the solvers stop (0.1 %)."}),
+            "dfsph: mean relative density error at which the constant-density solve stops (0.1 %)."}),
+      Live({"/fluid/divergence_tolerance", T::kNumber, 0.001, "", 1e-6, 0.1, {},
+            "dfsph: mean relative density change over a step, dt·(Dρ/Dt)/ρ0, at which the "
+            "divergence-free solve stops (0.1 %, SPlisHSPlasH's default for that solve)."}),
       Live({"/fluid/pressure_max_iterations", T::kInteger, 100, "", 1, 10000, {},
             "dfsph: iteration cap of each solve."}),
       {"/fluid/viscosity_solver", T::kString, nullptr, "", 0, 0, {"explicit", "implicit"},

@@ -311,6 +311,7 @@ Scene LoadScene(const json& doc, const std::string& base_dir) {
   s.fluid.surface_tension = fl["surface_tension"].get<double>();
   s.fluid.pressure = fl["pressure"].get<std::string>();
   s.fluid.pressure_tolerance = fl["pressure_tolerance"].get<double>();
+  s.fluid.divergence_tolerance = fl["divergence_tolerance"].get<double>();
   s.fluid.pressure_max_iterations = fl["pressure_max_iterations"].get<int>();
   s.fluid.viscosity_tolerance = fl["viscosity_tolerance"].get<double>();
   s.fluid.viscosity_max_iterations = fl["viscosity_max_iterations"].get<int>();

@@ -40,7 +40,8 @@ std::unique_ptr<Stage> CreateStage(const std::string& name, const SimState& s) {
          }
          if (f.pressure == "tait") return std::make_unique<PressureTait>(st.rho0 * c2 / 7.0);
          if (f.pressure == "dfsph") {
-           return std::make_unique<PressureDfsph>(f.pressure_tolerance, f.pressure_max_iterations);
+           return std::make_unique<PressureDfsph>(f.pressure_tolerance, f.divergence_tolerance,
+                                                 f.pressure_max_iterations);
          }
          throw InputError("/fluid/pressure: no pressure model named '" + f.pressure + "'");
        }},

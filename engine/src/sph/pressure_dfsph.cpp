@@ -289,7 +289,7 @@ void PressureDfsph::Run(SimState& s) {
             return rate;
           },
           [](double a, double b) { return a + b; }) / count;
-      if (mean_rate * dt / s.rho0 < target_) break;
+      if (mean_rate * dt / s.rho0 < divergence_target_) break;
     }
     Correct(s, dt);
   }

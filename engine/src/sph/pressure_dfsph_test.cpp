@@ -57,7 +57,7 @@ TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
   for (const bool scab : {false, true}) {
     SCOPED_TRACE(scab ? "with scab" : "without scab");
     Block vector(scab), portable(scab);
-    PressureDfsph a(0.0005, 100), b(0.0005, 100);
+    PressureDfsph a(0.0005, 0.0005, 100), b(0.0005, 0.0005, 100);
     b.SetVectorKernels(false);
     a.Run(vector.s);
     b.Run(portable.s);
@@ -85,7 +85,7 @@ TEST(ColorGradient, FromThePressureStagesOffsetsAsFromThePositions) {
   // The colour gradient (surface tension's normals, hardening's layers) summed in float on the
   // pair offsets the pressure stage keeps, against the double sum on the positions.
   Block b(true);
-  PressureDfsph(0.0005, 100).Run(b.s);
+  PressureDfsph(0.0005, 0.0005, 100).Run(b.s);
   ASSERT_TRUE(b.s.PairLengthsCurrent());
   std::vector<Eigen::Vector3d> stored;
   for (std::size_t k = 0; k < b.s.MovingCount(); ++k) stored.push_back(ColorGradient(b.s, b.s.MovingAt(k), 0.5));
@@ -111,7 +111,7 @@ TEST(PairOffsets, BothPressureStagesKeepThemWhereWanted) {
       Block b(true);
       b.s.want_pair_length = !dfsph;
       b.s.want_pair_delta = wanted;
-      if (dfsph) PressureDfsph(0.0005, 100).Run(b.s);
+      if (dfsph) PressureDfsph(0.0005, 0.0005, 100).Run(b.s);
       else PressureTait(1e5).Run(b.s);
       ASSERT_TRUE(b.s.PairLengthsCurrent());
       ASSERT_EQ(b.s.PairDeltasCurrent(), wanted);
@@ -194,8 +194,8 @@ TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
     SCOPED_TRACE(scab ? "with scab" : "without scab");
     Block vector(scab), portable(scab);
     // The pressure stage leaves the pairs' lengths, which the vector loop needs.
-    PressureDfsph(0.0005, 100).Run(vector.s);
-    PressureDfsph(0.0005, 100).Run(portable.s);
+    PressureDfsph(0.0005, 0.0005, 100).Run(vector.s);
+    PressureDfsph(0.0005, 0.0005, 100).Run(portable.s);
     for (Block* b : {&vector, &portable}) std::fill(b->s.ps.a.begin(), b->s.ps.a.end(), Eigen::Vector3f::Zero());
     SurfaceTensionAkinci2013 a(0.072, 1.0), b(0.072, 1.0);
     b.SetVectorKernels(false);
@@ -226,8 +226,8 @@ TEST(ViscosityWeiler2018, VectorPairLoopsMatchThePortableLoops) {
     // Scab keeps the density it froze with (the pressure stage updates the moving particles').
     for (Block* b : {&vector, &portable}) std::fill(b->s.ps.rho.begin(), b->s.ps.rho.end(), 1000.0f);
     // The pressure stage leaves the pairs' lengths, which the vector loop needs.
-    PressureDfsph(0.0005, 100).Run(vector.s);
-    PressureDfsph(0.0005, 100).Run(portable.s);
+    PressureDfsph(0.0005, 0.0005, 100).Run(vector.s);
+    PressureDfsph(0.0005, 0.0005, 100).Run(portable.s);
     const std::vector<Eigen::Vector3d> before = portable.s.ps.v;
     ViscosityWeiler2018 a(vector.s.kernels, 0.05, 1e-10, 500), b(portable.s.kernels, 0.05, 1e-10, 500);
     b.SetVectorKernels(false);
@@ -273,7 +273,7 @@ TEST(Integrate, VectorCflPassTakesThePortablePassStep) {
       block->scene.time.max_dt = 0.05;
       s.t_limit = 1.0;
     }
-    PressureDfsph pa(0.0005, 100), pb(0.0005, 100);
+    PressureDfsph pa(0.0005, 0.0005, 100), pb(0.0005, 0.0005, 100);
     Integrate a, b;
     b.SetVectorKernels(false);
     a.SetImplicitPressure(&pa);

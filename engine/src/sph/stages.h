@@ -74,7 +74,10 @@ class PressureTait final : public EquationOfStatePressure {
 /// to this stage). Steps are then CFL-limited by the flow speed, not a sound speed.
 class PressureDfsph final : public Stage {
  public:
-  PressureDfsph(double target, int max_iterations) : target_(target), max_iterations_(max_iterations) {}
+  /// @brief `target`: the constant-density solve's mean density error; `divergence_target`: the
+  /// divergence-free solve's mean dt·(Dρ/Dt)/ρ0.
+  PressureDfsph(double target, double divergence_target, int max_iterations)
+      : target_(target), divergence_target_(divergence_target), max_iterations_(max_iterations) {}
   const char* Name() const override { return "pressure"; }
   void Run(SimState& s) override;
   /// @brief Corrects ps.v (every other force applied) until ρ + dt·Dρ/Dt is within the target.
@@ -89,6 +92,7 @@ class PressureDfsph final : public Stage {
   void Correct(SimState& s, double dt);
   void CopyVelocities(const SimState& s);
   double target_;
+  double divergence_target_;
   int max_iterations_;
   bool vector_kernels_ = true;
   std::vector<double> denominator_;
