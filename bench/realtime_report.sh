@@ -5,22 +5,28 @@
 # the wall time of its frames (stepping, meshing and the frame's figures: frame_wall_time) and the
 # real-time factor to docs/data/realtime.csv, drawn against the particle count in
 # docs/images/realtime.png.
-#   bench/realtime_report.sh [DURATION] [BLEEDSIM] [THREADS]
-# DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2. About 90 s
-# simulated take about 2 minutes here.
+#   bench/realtime_report.sh [DURATION] [BLEEDSIM] [THREADS] [RUNS]
+# DURATION defaults to 90 s, BLEEDSIM to build/client_cli/bleedsim, THREADS to 2, RUNS to 1.
+# About 90 s simulated take about 2 minutes here. The course is chaotic and the machine's pace
+# swings, so one run is one sample: with RUNS > 1 the course is run that many times,
+# docs/data/realtime_runs.csv gets each run's figures, and realtime.csv and the plot are those
+# of the run whose frame wall time is the median.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 duration="${1:-90}"
 bleedsim="${2:-${root}/build/client_cli/bleedsim}"
 threads="${3:-2}"
+runs="${4:-1}"
 data="${root}/docs/data"
 mkdir -p "${data}" "${root}/docs/images"
 csv="${data}/realtime.csv"
 out="$(mktemp -d)"
 trap 'rm -rf "${out}"' EXIT
 
-"${bleedsim}" run --out "${out}" --duration "${duration}" --threads "${threads}" >&2
-python3 - "${out}/stats.jsonl" >"${csv}" <<'PY'
+for ((run = 1; run <= runs; ++run)); do
+  echo "run ${run}/${runs}" >&2
+  "${bleedsim}" run --out "${out}/run${run}" --duration "${duration}" --threads "${threads}" >&2
+  python3 - "${out}/run${run}/stats.jsonl" >"${out}/run${run}.csv" <<'PY'
 import json, sys
 rows = [json.loads(line) for line in open(sys.argv[1])]
 print("second,particles,congealed,moving,steps,wall_s,realtime_factor,dt_mean_ms,triangles,"
@@ -39,7 +45,50 @@ for second in range(1, len(rows) // fps + 1):
         round(stage("surface"), 3), round(stage("neighbors"), 3), round(stage("viscosity"), 3),
         round(stage("pressure"), 3)]))
 PY
+done
 
+# Each run's figures; the median run's seconds go to realtime.csv.
+python3 - "${out}" "${runs}" "${data}/realtime_runs.csv" "${csv}" <<'PY'
+import csv, shutil, statistics, sys
+out, runs, summary, median_csv = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
+figures = []
+for run in range(1, runs + 1):
+    rows = list(csv.DictReader(open(f"{out}/run{run}.csv")))
+    real = [r for r in rows if float(r["realtime_factor"]) >= 1.0]
+    best = max(real, key=lambda r: int(r["particles"])) if real else None
+    held = None  # the last second of the unbroken run of seconds at real time from the start
+    for r in rows:
+        if float(r["realtime_factor"]) < 1.0:
+            break
+        held = r
+    figures.append({"run": run, "wall_s": round(sum(float(r["wall_s"]) for r in rows), 3),
+                    "most_particles_at_realtime": best["particles"] if best else 0,
+                    "most_second": best["second"] if best else 0,
+                    "most_factor": best["realtime_factor"] if best else 0,
+                    "every_second_to_particles": held["particles"] if held else 0,
+                    "every_second_to_second": held["second"] if held else 0,
+                    "final_particles": rows[-1]["particles"]})
+if runs > 1:
+    with open(summary, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(figures[0]))
+        w.writeheader()
+        w.writerows(figures)
+median_run = sorted(figures, key=lambda x: x["wall_s"])[(runs - 1) // 2]["run"]
+shutil.copyfile(f"{out}/run{median_run}.csv", median_csv)
+for x in figures:
+    print(f"run {x['run']}: {x['wall_s']} s of frame wall time; most particles in a second at real time "
+          f"{x['most_particles_at_realtime']} (second {x['most_second']}, factor {x['most_factor']}); "
+          f"every second at real time to {x['every_second_to_particles']} particles "
+          f"(second {x['every_second_to_second']})", file=sys.stderr)
+if runs > 1:
+    most = statistics.median(int(x["most_particles_at_realtime"]) for x in figures)
+    every = statistics.median(int(x["every_second_to_particles"]) for x in figures)
+    print(f"median of {runs} runs: most particles in a second at real time {most:g}, every second at "
+          f"real time to {every:g} particles; the table and plot are run {median_run}'s", file=sys.stderr)
+PY
+
+label=""
+if ((runs > 1)); then label=", run ${runs} times: the median run"; fi
 gnuplot <<GNUPLOT
 set terminal pngcairo noenhanced size 1000,600 font 'sans,12'
 set output '${root}/docs/images/realtime.png'
@@ -53,7 +102,7 @@ set y2tics
 set ytics nomirror
 set yrange [0:*]
 set y2range [0:100]
-set title 'Default scene (knife cut, DFSPH + implicit viscosity, meshed at 30 fps), ${duration} s simulated'
+set title 'Default scene (knife cut, DFSPH + implicit viscosity, meshed at 30 fps), ${duration} s simulated${label}'
 plot 1 with lines dashtype 2 lc rgb '#888888' title 'real time', \
      '${csv}' every ::1 using 2:7 with linespoints pt 7 ps 0.6 lc rgb '#b00000' title 'real-time factor', \
      '' every ::1 using 2:(100.0 * \$3 / \$2) axes x1y2 with lines lc rgb '#5a3a1a' title 'congealed %'
