@@ -81,6 +81,30 @@ TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
   }
 }
 
+TEST(PressureDfsph, DivergenceFreeSolveStopsAtItsOwnTolerance) {
+  // The divergence-free solve (Run) follows divergence_tolerance alone: a looser one stops in
+  // fewer iterations, and the constant-density solve's tolerance changes nothing there.
+  auto run = [](double density_target, double divergence_target, int& iterations) {
+    Block b;
+    b.s.pressure_iterations = 0;
+    PressureDfsph(density_target, divergence_target, 100).Run(b.s);
+    iterations = b.s.pressure_iterations;
+    return b.s.ps.v;
+  };
+  int strict = 0, loose = 0, other_density = 0;
+  const std::vector<Eigen::Vector3d> v_strict = run(0.0005, 1e-4, strict);
+  const std::vector<Eigen::Vector3d> v_loose = run(0.0005, 1e-2, loose);
+  const std::vector<Eigen::Vector3d> v_other = run(0.05, 1e-4, other_density);
+  EXPECT_GT(strict, loose);
+  EXPECT_GE(loose, 1);
+  EXPECT_EQ(other_density, strict);
+  ASSERT_EQ(v_other.size(), v_strict.size());
+  for (std::size_t i = 0; i < v_strict.size(); ++i) ASSERT_EQ(v_other[i], v_strict[i]) << i;
+  double moved = 0.0;
+  for (std::size_t i = 0; i < v_strict.size(); ++i) moved = std::max(moved, (v_loose[i] - v_strict[i]).norm());
+  EXPECT_GT(moved, 0.0);
+}
+
 TEST(ColorGradient, FromThePressureStagesOffsetsAsFromThePositions) {
   // The colour gradient (surface tension's normals, hardening's layers) summed in float on the
   // pair offsets the pressure stage keeps, against the double sum on the positions.
