@@ -80,6 +80,14 @@ for x in figures:
           f"{x['most_particles_at_realtime']} (second {x['most_second']}, factor {x['most_factor']}); "
           f"every second at real time to {x['every_second_to_particles']} particles "
           f"(second {x['every_second_to_second']})", file=sys.stderr)
+median = next(x for x in figures if x["run"] == median_run)
+rows = list(csv.DictReader(open(median_csv)))
+last = rows[-1]
+print(f"{len(rows)} s simulated; {last['particles']} particles at the end ({last['congealed']} scab), "
+      f"real-time factor {last['realtime_factor']} in the last second")
+if median["most_second"]:
+    print(f"most particles in a second kept at real time: {median['most_particles_at_realtime']} "
+          f"(second {median['most_second']}, factor {median['most_factor']})")
 if runs > 1:
     most = statistics.median(int(x["most_particles_at_realtime"]) for x in figures)
     every = statistics.median(int(x["every_second_to_particles"]) for x in figures)
@@ -107,15 +115,3 @@ plot 1 with lines dashtype 2 lc rgb '#888888' title 'real time', \
      '${csv}' every ::1 using 2:7 with linespoints pt 7 ps 0.6 lc rgb '#b00000' title 'real-time factor', \
      '' every ::1 using 2:(100.0 * \$3 / \$2) axes x1y2 with lines lc rgb '#5a3a1a' title 'congealed %'
 GNUPLOT
-python3 - "${csv}" <<'PY'
-import csv, sys
-rows = list(csv.DictReader(open(sys.argv[1])))
-real = [r for r in rows if float(r["realtime_factor"]) >= 1.0]
-last = rows[-1]
-print(f"{len(rows)} s simulated; {last['particles']} particles at the end ({last['congealed']} scab), "
-      f"real-time factor {last['realtime_factor']} in the last second")
-if real:
-    best = max(real, key=lambda r: int(r["particles"]))
-    print(f"most particles in a second kept at real time: {best['particles']} (second {best['second']}, "
-          f"factor {best['realtime_factor']})")
-PY

@@ -198,7 +198,7 @@ void WoundModel::OpenOrClose(const SimState& s) {
 void WoundModel::Prepare(const SimState& s, const NearbyParticles& nearby) {
   if (!active_) return;
   if (steps_++ % kOpenInterval == 0 && s.scene.hardening.enabled) UpdateOpenFraction(s, nearby);
-  span_ = {s.t, s.dt, std::max(s.t, params_.start), std::min(s.t + s.dt, params_.stop), true};
+  span_ = {s.t, s.dt, true};
 }
 
 void WoundModel::StepModel() {
@@ -210,14 +210,16 @@ void WoundModel::StepModel() {
   // blood is slow), then takes whole steps of it and keeps the rest for the next surface step,
   // so that a surface step a little longer than its own costs one step of it, not two halves.
   // At the wound's stop it catches up to the present in equal substeps.
-  pending_time_ += std::max(0.0, span_.to - span_.from);
+  const double t0 = std::max(span_.t, params_.start);
+  const double t_now = std::min(t_end, params_.stop);
+  pending_time_ += std::max(0.0, t_now - t0);
   const double dt_in = 0.3 * sigma_ / (sound_speed_ + max_speed_);
   if (pending_time_ >= dt_in || t_end >= params_.stop) {
     const bool flush = t_end >= params_.stop;
     const int substeps = flush ? std::max(1, static_cast<int>(std::ceil(pending_time_ / dt_in - 1e-9)))
                                : static_cast<int>(std::floor(pending_time_ / dt_in));
     const double h = flush ? pending_time_ / substeps : dt_in;
-    const double t_from = span_.to - pending_time_;
+    const double t_from = t_now - pending_time_;
     for (int k = 0; k < substeps; ++k) Substep(h, t_from + (k + 0.5) * h);
     pending_time_ = flush ? 0.0 : std::max(0.0, pending_time_ - substeps * h);
   }

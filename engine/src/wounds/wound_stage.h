@@ -143,10 +143,10 @@ class WoundModel {
   std::vector<double> open_fraction_;
   long steps_ = 0;
   double pending_time_ = 0.0;  // s gathered since the internal model last stepped
-  // The surface step Prepare() took for StepModel(): its start and length, the stretch of it
-  // the wound is open, and whether one is waiting.
+  // The surface step Prepare() took for StepModel(): its start and length, and whether one is
+  // waiting.
   struct Span {
-    double t = 0.0, dt = 0.0, from = 0.0, to = 0.0;
+    double t = 0.0, dt = 0.0;
     bool waiting = false;
   };
   Span span_;
