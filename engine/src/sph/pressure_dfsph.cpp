@@ -53,7 +53,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
     FactorSums& acc) {
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
-  const __m256 zero = _mm256_setzero_ps();
+  const __m256 zero = _mm256_setzero_ps(), vhalf = _mm256_set1_ps(0.5f), vhalf3 = _mm256_set1_ps(1.5f);
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
@@ -71,9 +71,14 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     // (A lane past the list has no term.)
     const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
     const __m256 valid = _mm256_and_ps(inside, _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
-    const __m256 len = _mm256_sqrt_ps(r2);
+    // 1/|r| from the reciprocal square root and one Newton step (within 3·10⁻⁷ of the quotient):
+    // the square root and the division would queue eight pairs on the one divider.
+    const __m256 guess = _mm256_rsqrt_ps(r2);
+    const __m256 step = _mm256_mul_ps(vhalf, _mm256_mul_ps(r2, _mm256_mul_ps(guess, guess)));
+    const __m256 inv = _mm256_mul_ps(guess, _mm256_sub_ps(vhalf3, step));
+    const __m256 len = _mm256_min_ps(vh, _mm256_mul_ps(r2, inv));
     const __m256 q = _mm256_sub_ps(vh, len);
-    const __m256 f = _mm256_and_ps(valid, _mm256_div_ps(_mm256_mul_ps(vscale, _mm256_mul_ps(q, q)), len));
+    const __m256 f = _mm256_and_ps(valid, _mm256_mul_ps(_mm256_mul_ps(vscale, _mm256_mul_ps(q, q)), inv));
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
     StoreLive(out_len, c, m, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
@@ -123,6 +128,69 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   acc.still += Eigen::Vector3f(HorizontalSum(fgx), HorizontalSum(fgy), HorizontalSum(fgz));
   return m;
 }
+
+// The solvers' pair loops two pairs a register (each pair four floats, the fourth 0) and four
+// pairs an iteration in two sums: the portable loop's one sum waits on each add.
+__attribute__((target("avx2"))) inline __m256 Rows2(const Eigen::Vector4f* rows, std::uint32_t a, std::uint32_t b) {
+  return _mm256_set_m128(_mm_loadu_ps(rows[b].data()), _mm_loadu_ps(rows[a].data()));
+}
+
+__attribute__((target("avx2"))) inline float Sum4(__m128 v) {
+  const __m128 s2 = _mm_add_ps(v, _mm_movehl_ps(v, v));
+  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+}
+
+// Σ_k (v_i − v_j)·g_k over the pairs k0 … k1 − 1.
+__attribute__((target("avx2"))) float RateSumAvx2(const Eigen::Vector4f* vf, const std::uint32_t* j,
+                                                  const Eigen::Vector4f* g, std::size_t k0, std::size_t k1,
+                                                  const Eigen::Vector4f& vi) {
+  const __m128 vi4 = _mm_loadu_ps(vi.data());
+  const __m256 vi8 = _mm256_set_m128(vi4, vi4);
+  __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
+  std::size_t k = k0;
+  for (; k + 4 <= k1; k += 4) {
+    const __m256 d0 = _mm256_sub_ps(vi8, Rows2(vf, j[k], j[k + 1]));
+    const __m256 d1 = _mm256_sub_ps(vi8, Rows2(vf, j[k + 2], j[k + 3]));
+    s0 = _mm256_add_ps(s0, _mm256_mul_ps(d0, _mm256_loadu_ps(g[k].data())));
+    s1 = _mm256_add_ps(s1, _mm256_mul_ps(d1, _mm256_loadu_ps(g[k + 2].data())));
+  }
+  if (k + 2 <= k1) {
+    s0 = _mm256_add_ps(s0, _mm256_mul_ps(_mm256_sub_ps(vi8, Rows2(vf, j[k], j[k + 1])), _mm256_loadu_ps(g[k].data())));
+    k += 2;
+  }
+  const __m256 s = _mm256_add_ps(s0, s1);
+  __m128 sum = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
+  if (k < k1) {
+    sum = _mm_add_ps(sum, _mm_mul_ps(_mm_sub_ps(vi4, _mm_loadu_ps(vf[j[k]].data())), _mm_loadu_ps(g[k].data())));
+  }
+  return Sum4(sum);
+}
+
+// K_i + K_j for pairs k and k + 1, each over its four lanes.
+__attribute__((target("avx2"))) inline __m256 Factors2(__m256 ki8, const float* kf, const std::uint32_t* j,
+                                                      std::size_t k) {
+  return _mm256_add_ps(ki8, _mm256_set_m128(_mm_set1_ps(kf[j[k + 1]]), _mm_set1_ps(kf[j[k]])));
+}
+
+// Σ_k (K_i + K_j) g_k over the pairs k0 … k1 − 1, four floats (the fourth 0).
+__attribute__((target("avx2"))) void PushSumAvx2(const float* kf, const std::uint32_t* j, const Eigen::Vector4f* g,
+                                                 std::size_t k0, std::size_t k1, float ki, float* out) {
+  const __m256 ki8 = _mm256_set1_ps(ki);
+  __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
+  std::size_t k = k0;
+  for (; k + 4 <= k1; k += 4) {
+    s0 = _mm256_add_ps(s0, _mm256_mul_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data())));
+    s1 = _mm256_add_ps(s1, _mm256_mul_ps(Factors2(ki8, kf, j, k + 2), _mm256_loadu_ps(g[k + 2].data())));
+  }
+  if (k + 2 <= k1) {
+    s0 = _mm256_add_ps(s0, _mm256_mul_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data())));
+    k += 2;
+  }
+  const __m256 s = _mm256_add_ps(s0, s1);
+  __m128 sum = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
+  if (k < k1) sum = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(ki + kf[j[k]]), _mm_loadu_ps(g[k].data())));
+  _mm_storeu_ps(out, sum);
+}
 #endif
 
 }  // namespace
@@ -130,6 +198,12 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
 float PressureDfsph::DensityRate(const SimState& s, std::size_t i) const {
   // On the single-precision copy of the velocities that the solvers keep in step with ps.v.
   const Eigen::Vector4f vi = vf_[i];
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+  if (vector_pairs_) {
+    return vi.head<3>().dot(boundary_grad_[i]) +
+           RateSumAvx2(vf_.data(), pair_j_.data(), pair_grad_.data(), s.pair_offset[i], pair_end_[i], vi);
+  }
+#endif
   Eigen::Vector4f sum = Eigen::Vector4f::Zero();
   for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
     sum += (vi - vf_[pair_j_[k]]).cwiseProduct(pair_grad_[k]);
@@ -143,6 +217,11 @@ void PressureDfsph::Correct(SimState& s, double dt) {
     const std::size_t i = s.MovingAt(a);
     const float ki = k_[i];
     Eigen::Vector4f dv = Eigen::Vector4f::Zero();
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+    if (vector_pairs_) {
+      PushSumAvx2(k_.data(), pair_j_.data(), pair_grad_.data(), s.pair_offset[i], pair_end_[i], ki, dv.data());
+    } else  // NOLINT(readability/braces): the portable loop below
+#endif
     for (std::size_t k = s.pair_offset[i], e = pair_end_[i]; k < e; ++k) {
       dv += (ki + k_[pair_j_[k]]) * pair_grad_[k];
     }
@@ -180,6 +259,7 @@ void PressureDfsph::Run(SimState& s) {
   const auto h = static_cast<float>(s.h), h2 = h * h;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   const bool vector = vector_kernels_ && !s.grid.AnyPeriodic() && CpuHasAvx2();
+  vector_pairs_ = vector_kernels_ && CpuHasAvx2();  // (the iterations read no positions)
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
   const float threshold = s.freeze_threshold;  // timer at which a particle is frozen (∞: never)

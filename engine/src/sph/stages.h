@@ -95,6 +95,7 @@ class PressureDfsph final : public Stage {
   double divergence_target_;
   int max_iterations_;
   bool vector_kernels_ = true;
+  bool vector_pairs_ = false;  // this step's iterations run their pair loops in AVX2
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_;  // the walls' gradient sum, frozen neighbours' with it
