@@ -6,6 +6,7 @@ add_library(bleedsim_engine
   src/io/mesh_writer.cpp
   src/io/ply_writer.cpp
   src/neighbors/hash_grid.cpp
+  src/neighbors/hash_grid_dense.cpp
   src/scene/default_scene.cpp
   src/scene/param_table.cpp
   src/scene/scene_loader.cpp

@@ -94,20 +94,6 @@ std::int64_t HashGrid::FindCell(std::uint64_t key) const {
   }
 }
 
-void HashGrid::Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
-  if (!passive.empty() && passive.size() != x.size()) {
-    throw InputError("the passive marks (" + std::to_string(passive.size()) + ") do not match the " +
-                     std::to_string(x.size()) + " particles");
-  }
-  if (!any_periodic_ && BuildDense(x, passive)) {
-    path_ = rows_full_ ? Path::kDense : Path::kDenseRows;
-    return;
-  }
-  path_ = Path::kHash;
-  Sort(x);
-  Gather(x, passive);
-}
-
 void HashGrid::Sort(const std::vector<Eigen::Vector3d>& x) {
   const std::size_t n = x.size();
   // Sort particle indices by the Morton key of their cell (ties by index, so it is stable).
@@ -241,29 +227,31 @@ __attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
 }  // namespace
 
 void HashGrid::Gather(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
-  FillLists(
-      x, passive, [&](std::size_t i) { return CellOf(x[i]); },
-      [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
-        return NeighborRanges(c, ranges);
-      });
+  FillLists(x, passive, x.size(), false);
 }
 
-template <class CellFn, class RangesFn>
-void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive,
-                         CellFn&& cell_of, RangesFn&& ranges_of) {
-  const std::size_t n = x.size();
-  // A passive particle (congealed scab) gets no list: the active ones find it among theirs.
-  const bool any_passive = !passive.empty();
-  // Candidates stream from a copy of the positions in cell order, one array per axis.
-  sx_.resize(n);
-  sy_.resize(n);
-  sz_.resize(n);
-  ParallelFor("grid_copy", n, [&](std::size_t k) {
+void HashGrid::CopySorted(const std::vector<Eigen::Vector3d>& x, std::size_t sorted) {
+  // Candidates stream from a copy of the positions in cell order, one array per axis (the first
+  // `sorted` places, those the ranges can reach).
+  sx_.resize(sorted);
+  sy_.resize(sorted);
+  sz_.resize(sorted);
+  ParallelFor("grid_copy", sorted, [&](std::size_t k) {
     const Eigen::Vector3d& p = x[order_[k]];
     sx_[k] = static_cast<float>(p.x());
     sy_[k] = static_cast<float>(p.y());
     sz_[k] = static_cast<float>(p.z());
   });
+}
+
+void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive,
+                         std::size_t sorted, bool dense) {
+  const std::size_t n = x.size();
+  // A passive particle (congealed scab) gets no list: the active ones find it among theirs.
+  const bool any_passive = !passive.empty();
+  CopySorted(x, sorted);
+  // Settled scab's cells, kept from an earlier build (on the dense path only, keyed alike).
+  const HashGrid* settled = settled_count_ > 0 ? settled_.get() : nullptr;
   // Gather neighbour lists block by block; each block owns its storage, reused across builds.
   const std::size_t nblocks = (n + (1u << kBlockShift) - 1) >> kBlockShift;
   narrow_ = n <= 65536;
@@ -282,8 +270,8 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
     // Consecutive particles mostly share a cell (the store is kept in Morton order), so the
     // neighbour-cell ranges are found once per run of particles in the same cell.
     std::array<std::int64_t, 3> last_cell{-1, -1, -1};
-    std::array<std::array<std::uint32_t, 2>, 27> ranges{};
-    int nranges = 0;
+    std::array<std::array<std::uint32_t, 2>, 27> ranges{}, settled_ranges{};
+    int nranges = 0, nsettled = 0;
     std::vector<std::uint32_t> scratch;
     std::vector<float> d2;
     std::vector<std::uint32_t> list;
@@ -297,14 +285,22 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
           count_[i] = 0;
           continue;
         }
-        const std::array<std::int64_t, 3> c = cell_of(i);
+        // Keyed, on the dense path, by the first column within reach (x − h), which fixes the
+        // last (x + h) as well.
+        const std::array<std::int64_t, 3> c =
+            dense ? std::array<std::int64_t, 3>{dense_cell_[i][3], dense_cell_[i][1], dense_cell_[i][2]} : CellOf(x[i]);
         if (c != last_cell) {
           last_cell = c;
-          nranges = ranges_of(c, ranges);
+          nranges = dense ? DenseRanges(c, ranges) : NeighborRanges(c, ranges);
+          nsettled = settled ? settled->DenseRanges(c, settled_ranges) : 0;
           std::size_t total = 0, longest = 0;
           for (int r = 0; r < nranges; ++r) {
             total += ranges[r][1] - ranges[r][0];
             longest = std::max<std::size_t>(longest, ranges[r][1] - ranges[r][0]);
+          }
+          for (int r = 0; r < nsettled; ++r) {
+            total += settled_ranges[r][1] - settled_ranges[r][0];
+            longest = std::max<std::size_t>(longest, settled_ranges[r][1] - settled_ranges[r][0]);
           }
           if (scratch.size() < total + 8) scratch.resize(total + 8);
           if (d2.size() < longest) d2.resize(longest);
@@ -317,6 +313,11 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
             cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],
                                    xi, h2, static_cast<std::uint32_t>(i), scratch.data() + cnt);
           }
+          for (int r = 0; r < nsettled; ++r) {
+            cnt += FilterRangeAvx2(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
+                                   settled->order_.data(), settled_ranges[r][0], settled_ranges[r][1], xi, h2,
+                                   static_cast<std::uint32_t>(i), scratch.data() + cnt);
+          }
         }
 #endif
         for (int r = 0; r < nranges && !avx2; ++r) {
@@ -327,6 +328,12 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
                      : FilterRange<false>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
                                           ranges[r][1], xi, h2, static_cast<std::uint32_t>(i), periodic_.data(), length,
                                           d2.data(), scratch.data() + cnt);
+        }
+        for (int r = 0; r < nsettled && !avx2; ++r) {  // (no periodic axis where scab is kept)
+          cnt += FilterRange<false>(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
+                                    settled->order_.data(), settled_ranges[r][0], settled_ranges[r][1], xi, h2,
+                                    static_cast<std::uint32_t>(i), periodic_.data(), length, d2.data(),
+                                    scratch.data() + cnt);
         }
         list.insert(list.end(), scratch.begin(), scratch.begin() + cnt);
         if (cnt > std::numeric_limits<std::uint16_t>::max()) {
@@ -340,159 +347,6 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
       else blocks32_[b].assign(list.begin(), list.end());
     }
   });
-}
-
-bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive) {
-  const std::size_t n = x.size();
-  if (n == 0) return false;
-  // Cells of h across y and z, and kDenseSplit narrower columns along x: a particle's candidates
-  // are then the 9 rows around its cell, each cut to the (2·kDenseSplit + 1) columns that reach
-  // within h of it, 2.25 h of row instead of 3 h. The particles' box in those cells; too sparse
-  // a box goes to the hash table instead.
-  const double column = cell_size_[0] / kDenseSplit;
-  const auto max_column = cells_[0] * kDenseSplit - 1;
-  auto column_of = [&](double px) {
-    return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((px - origin_[0]) / column)), 0, max_column);
-  };
-  auto cell_of = [&](const Eigen::Vector3d& p) {
-    auto c = CellOf(p);
-    c[0] = column_of(p.x());
-    return c;
-  };
-  // The box of the particles with lists: a passive one (scab) outside it, by more than the
-  // candidates' reach, is no one's neighbour and stays out of the cells.
-  const bool any_passive = !passive.empty();
-  using Box = std::array<std::int64_t, 6>;
-  const Box none{std::numeric_limits<std::int64_t>::max(), std::numeric_limits<std::int64_t>::max(),
-                 std::numeric_limits<std::int64_t>::max(), -1, -1, -1};
-  Box box = ParallelReduce(
-      "grid_box", n, none,
-      [&](std::size_t i) {
-        if (any_passive && passive[i]) return none;
-        const auto c = cell_of(x[i]);
-        return Box{c[0], c[1], c[2], c[0], c[1], c[2]};
-      },
-      [](Box a, const Box& b) {
-        for (int k = 0; k < 3; ++k) a[k] = std::min(a[k], b[k]);
-        for (int k = 3; k < 6; ++k) a[k] = std::max(a[k], b[k]);
-        return a;
-      });
-  if (box[3] < 0) box = {0, 0, 0, 0, 0, 0};  // all passive: no lists, one cell
-  if (any_passive) {
-    // Grown by the reach of the candidates' columns (one cell and a column of rounding) and rows.
-    const std::int64_t reach[3] = {kDenseSplit + 1, 1, 1};
-    const std::int64_t top[3] = {max_column, cells_[1] - 1, cells_[2] - 1};
-    for (int a = 0; a < 3; ++a) {
-      box[a] = std::max<std::int64_t>(box[a] - reach[a], 0);
-      box[a + 3] = std::min<std::int64_t>(box[a + 3] + reach[a], top[a]);
-    }
-  }
-  for (int a = 0; a < 3; ++a) {
-    box_min_[a] = box[a];
-    box_cells_[a] = box[a + 3] - box[a] + 1;
-  }
-  // Rows of cells along x by (y, z); each keeps only the columns from its first occupied one to
-  // its last, so that a film on an arm with drops far below costs its rows, not its whole box.
-  const std::size_t rows = static_cast<std::size_t>(box_cells_[1] * box_cells_[2]);
-  if (rows > 16 * n && rows > (std::size_t{1} << 16)) return false;
-  // Each particle's row and column in the box, or none outside it.
-  constexpr std::uint64_t kOutside = ~std::uint64_t{0};
-  keys_.resize(n);
-  const std::size_t inside_box = ParallelReduce(
-      "grid_dense_keys", n, std::size_t{0},
-      [&](std::size_t i) {
-        const auto c = cell_of(x[i]);
-        bool inside = true;
-        for (int a = 0; a < 3; ++a) inside &= c[a] >= box_min_[a] && c[a] < box_min_[a] + box_cells_[a];
-        keys_[i] = inside ? static_cast<std::uint64_t>((c[1] - box_min_[1]) + box_cells_[1] * (c[2] - box_min_[2]))
-                                    << 32 |
-                                static_cast<std::uint64_t>(c[0] - box_min_[0])
-                          : kOutside;
-        return std::size_t{inside};
-      },
-      [](std::size_t a, std::size_t b) { return a + b; });
-  // Where the box is full (a block of fluid: at most two of its columns, kDenseSplit to a cell, a
-  // particle), every row spans it; else each row is cut to its occupied columns. Every column
-  // costs two passes a build: blood on an arm spans a box of 200,000 with its rows cut to 3,600.
-  const std::size_t width = static_cast<std::size_t>(box_cells_[0]);
-  const bool full = width * rows <= 2 * inside_box;
-  rows_full_ = full;
-  row_lo_.assign(rows, full ? 0 : std::numeric_limits<std::int32_t>::max());
-  row_hi_.assign(rows, full ? static_cast<std::int32_t>(width - 1) : -1);
-  if (!full) {
-    for (std::size_t i = 0; i < n; ++i) {
-      if (keys_[i] == kOutside) continue;
-      const std::size_t row = keys_[i] >> 32;
-      const auto col = static_cast<std::int32_t>(keys_[i] & 0xFFFFFFFFu);
-      row_lo_[row] = std::min(row_lo_[row], col);
-      row_hi_[row] = std::max(row_hi_[row], col);
-    }
-  }
-  row_offset_.resize(rows);
-  std::size_t cells = 0;
-  for (std::size_t r = 0; r < rows; ++r) {
-    row_offset_[r] = static_cast<std::uint32_t>(cells);
-    if (row_hi_[r] >= row_lo_[r]) cells += static_cast<std::size_t>(row_hi_[r] - row_lo_[r] + 1);
-  }
-  // The array costs two passes over every cell each build and 4 bytes a cell: keep it within a
-  // few cells a particle, or within a megabyte where the particles are sparse but few. Even
-  // there the passes cost less than sorting into the hash table and looking up 27 cells a cell.
-  if (cells > kDenseSplit * 8 * n && (cells > kDenseSplit * 64 * n || cells > (std::size_t{1} << 18))) return false;
-  // Counting sort by the cell, x fastest in a row, so that a row's columns are one range.
-  // Stable, so the order is deterministic. Particles outside the box go to one more cell past
-  // the end, which no range reads.
-  ParallelFor("grid_dense_cells", n, [&](std::size_t i) {
-    if (keys_[i] == kOutside) {
-      keys_[i] = cells;
-      return;
-    }
-    const std::size_t row = keys_[i] >> 32;
-    keys_[i] = row_offset_[row] + ((keys_[i] & 0xFFFFFFFFu) - static_cast<std::uint64_t>(row_lo_[row]));
-  });
-  // Counts, their running sums as each cell's end, then the particles placed from the last
-  // with the ends as cursors, which leaves each at its cell's start (two passes over the cells).
-  cell_start_.assign(cells + 2, 0);
-  for (std::size_t i = 0; i < n; ++i) ++cell_start_[keys_[i]];
-  for (std::size_t c = 0; c <= cells; ++c) cell_start_[c + 1] += cell_start_[c];
-  order_.resize(n);
-  for (std::size_t i = n; i-- > 0;) order_[--cell_start_[keys_[i]]] = static_cast<std::uint32_t>(i);
-  table_.clear();  // the hash table is stale; FindCell is not used on this path
-  // Keyed by the first column within reach (x − h), which fixes the last (x + h) as well.
-  FillLists(
-      x, passive,
-      [&](std::size_t i) {
-        const auto c = CellOf(x[i]);
-        return std::array<std::int64_t, 3>{column_of(x[i].x() - h_), c[1], c[2]};
-      },
-      [this](const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) {
-        const std::int64_t cy = c[1] - box_min_[1], cz = c[2] - box_min_[2];
-        const std::int64_t x0 = std::max<std::int64_t>(c[0] - box_min_[0], 0);
-        const std::int64_t x1 = std::min<std::int64_t>(c[0] + 2 * kDenseSplit - box_min_[0], box_cells_[0] - 1);
-        const std::int64_t y1 = std::min(cy + 1, box_cells_[1] - 1), z1 = std::min(cz + 1, box_cells_[2] - 1);
-        int nranges = 0;
-        if (x1 < x0) return 0;
-        for (std::int64_t z = std::max<std::int64_t>(cz - 1, 0); z <= z1; ++z) {
-          for (std::int64_t y = std::max<std::int64_t>(cy - 1, 0); y <= y1; ++y) {
-            const auto row = static_cast<std::size_t>(y + box_cells_[1] * z);
-            std::uint32_t b, e;
-            if (rows_full_) {
-              const std::size_t at = row * static_cast<std::size_t>(box_cells_[0]);
-              b = cell_start_[at + x0];
-              e = cell_start_[at + x1 + 1];
-            } else {
-              const std::int64_t lo = std::max<std::int64_t>(x0, row_lo_[row]);
-              const std::int64_t hi = std::min<std::int64_t>(x1, row_hi_[row]);
-              if (hi < lo) continue;  // also an empty row
-              const std::size_t at = row_offset_[row];
-              b = cell_start_[at + static_cast<std::size_t>(lo - row_lo_[row])];
-              e = cell_start_[at + static_cast<std::size_t>(hi - row_lo_[row]) + 1];
-            }
-            if (e > b) ranges[nranges++] = {b, e};
-          }
-        }
-        return nranges;
-      });
-  return true;
 }
 
 int HashGrid::NeighborRanges(const std::array<std::int64_t, 3>& c,
@@ -543,7 +397,9 @@ std::size_t HashGrid::Bytes() const {
                       order_.capacity() * 4 +
                       table_.capacity() * sizeof(Slot) + begin_.capacity() * 4 +
                       count_.capacity() * 2 + cell_start_.capacity() * 4 +
-                      (row_lo_.capacity() + row_hi_.capacity() + row_offset_.capacity()) * 4;
+                      (row_lo_.capacity() + row_hi_.capacity() + row_offset_.capacity()) * 4 +
+                      dense_cell_.capacity() * sizeof(dense_cell_[0]) + settled_x_.capacity() * sizeof(settled_x_[0]);
+  if (settled_) bytes += settled_->Bytes();
   for (const auto& b : blocks16_) bytes += b.capacity() * 2;
   for (const auto& b : blocks32_) bytes += b.capacity() * 4;
   return bytes;

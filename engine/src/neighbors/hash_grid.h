@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <iterator>
+#include <memory>
 #include <vector>
 
 namespace bleedsim::detail {
@@ -72,8 +73,11 @@ class HashGrid {
   /// @brief Rebuilds cells and neighbour lists for positions x. A particle marked in `passive`
   /// (a byte each; empty: none marked) gets an empty list of its own but is found in the lists of
   /// the unmarked ones, which are complete: congealed scab, a solid whose own sums no stage
-  /// takes.
-  void Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive = {});
+  /// takes. The marked particles among the first `settled_count` (settled scab, kept first in the
+  /// store) keep the cells of the last build that sorted them while their positions are those of
+  /// that build: each build then sorts only the others (on open axes).
+  void Build(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive = {},
+             std::size_t settled_count = 0);
   /// @brief Sorts particles by cell only (MortonOrder() is then valid; Neighbors() is not).
   void Sort(const std::vector<Eigen::Vector3d>& x);
   /// @brief Particle indices in Morton order of their cells, valid after Sort() (after Build() it
@@ -118,13 +122,20 @@ class HashGrid {
   std::uint64_t KeyOf(std::array<std::int64_t, 3> c) const;
   std::int64_t FindCell(std::uint64_t key) const;
   void Gather(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive);
-  /// @brief Counting sort on a dense array of the particles' box of cells, then the lists; false
-  /// (nothing done) when the box holds too many empty cells.
-  bool BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive);
-  /// @brief The neighbour lists, from each particle's cell and the candidate ranges around a cell.
-  template <class CellFn, class RangesFn>
-  void FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive, CellFn&& cell_of,
-                 RangesFn&& ranges_of);
+  /// @brief Counting sort of particles first … n − 1 on a dense array of their box of cells, then
+  /// (with `lists`) the lists; false (nothing done) when the box holds too many empty cells.
+  bool BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive, std::size_t first,
+                  bool lists);
+  /// @brief The sorted-order ranges of the dense path's candidates around key c (first column
+  /// within reach, y and z cells), one a row.
+  int DenseRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) const;
+  /// @brief Copies the positions of the first `sorted` places of the cell order, by axis.
+  void CopySorted(const std::vector<Eigen::Vector3d>& x, std::size_t sorted);
+  /// @brief The neighbour lists, from each particle's cell (on the `dense` path its key) and the
+  /// candidate ranges around it, which lie within the first `sorted` places of the cell order, and
+  /// from the settled part's cells.
+  void FillLists(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive, std::size_t sorted,
+                 bool dense);
   /// @brief The sorted-order ranges of the occupied cells around cell c, merged where adjacent.
   int NeighborRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) const;
 
@@ -146,6 +157,12 @@ class HashGrid {
   std::array<std::int64_t, 3> box_min_{}, box_cells_{};
   std::vector<std::int32_t> row_lo_, row_hi_;  // box columns; an empty row has lo > hi
   std::vector<std::uint32_t> row_offset_;
+  std::vector<std::array<std::int32_t, 4>> dense_cell_;  // column, y and z cells, column of x − h
+  // The settled part: its own cells (dense path, no lists) over the positions it was sorted at.
+  std::unique_ptr<HashGrid> settled_;
+  std::vector<Eigen::Vector3d> settled_x_;
+  bool settled_usable_ = false;    // the settled positions fit the dense box
+  std::size_t settled_count_ = 0;  // the last build's settled particles (0: none)
   bool rows_full_ = true;  // every row spans the box: row r starts at r·box_cells_[0]
   Path path_ = Path::kHash;
   std::vector<std::uint32_t> cell_start_;

@@ -213,6 +213,48 @@ TEST(HashGrid, PassiveParticlesHaveNoListButAreInTheActiveOnes) {
                InputError);
 }
 
+TEST(HashGrid, SettledScabKeepsItsCellsAndTheListsStayComplete) {
+  // Scab first in the store and named settled: the lists match those of a build that sorts
+  // everything, on the first build, on a build that reuses the settled cells, after a settled
+  // particle moved (the cells are sorted again), and where more is named settled than leads.
+  const double h = 0.002;
+  auto x = RandomPoints(2000, Vec3(0, 0, 0), Vec3(0.02, 0.004, 0.01), 7);
+  const auto blood = RandomPoints(300, Vec3(0, 0.004, 0), Vec3(0.006, 0.006, 0.01), 8);
+  x.insert(x.end(), blood.begin(), blood.end());
+  std::vector<std::uint8_t> passive(x.size(), 1);
+  for (std::size_t i = 2000; i < 2300; ++i) passive[i] = i % 7 == 0;  // some blood congealed since
+  const std::array<AxisBoundary, 3> open{AxisBoundary::kOpen, AxisBoundary::kOpen, AxisBoundary::kOpen};
+  HashGrid grid(Vec3::Zero(), Vec3(0.02, 0.01, 0.01), open, h), all(Vec3::Zero(), Vec3(0.02, 0.01, 0.01), open, h);
+  auto expect_same = [&](const char* what) {
+    SCOPED_TRACE(what);
+    all.Build(x, passive);
+    std::size_t scab_seen = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      std::vector<std::uint32_t> got(grid.Neighbors(i).begin(), grid.Neighbors(i).end());
+      std::vector<std::uint32_t> want(all.Neighbors(i).begin(), all.Neighbors(i).end());
+      std::sort(got.begin(), got.end());
+      std::sort(want.begin(), want.end());
+      ASSERT_EQ(got, want) << i;
+      for (const std::uint32_t j : got) scab_seen += j < 2000;
+    }
+    EXPECT_GT(scab_seen, 1000u);  // the blood next to the settled scab finds it
+    EXPECT_EQ(grid.PairCount(), all.PairCount());
+  };
+  grid.Build(x, passive, 2000);
+  expect_same("first build");
+  for (std::size_t i = 2000; i < 2300; ++i) x[i].y() += 0.0003;  // the blood moves, the scab stays
+  grid.Build(x, passive, 2000);
+  expect_same("settled cells kept");
+  x[10] = Eigen::Vector3d(0.003, 0.0041, 0.005);  // a settled particle moves under the blood
+  grid.Build(x, passive, 2000);
+  expect_same("settled cells sorted again");
+  grid.Build(x, passive, 2300);  // only the 2,000 passive ones lead
+  expect_same("more named than lead");
+  std::fill(passive.begin(), passive.end(), 1);  // everything congealed: no lists at all
+  grid.Build(x, passive, x.size());
+  EXPECT_EQ(grid.PairCount(), 0u);
+}
+
 TEST(HashGrid, ShortPeriodicAxisIsAnError) {
   EXPECT_ANY_THROW(HashGrid(Vec3(0, 0, 0), Vec3(0.005, 0.1, 0.1),
                             {AxisBoundary::kPeriodic, AxisBoundary::kOpen, AxisBoundary::kOpen}, 0.002));

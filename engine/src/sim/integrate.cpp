@@ -331,17 +331,25 @@ void Integrate::Run(SimState& s) {
 }
 
 void NeighborSearch::Run(SimState& s) {
+  const bool any_scab = s.freeze_threshold < std::numeric_limits<float>::infinity();
   if (s.step % kReorderInterval == 0) {
-    // Keep memory order close to space order: all columns move together.
+    // Keep memory order close to space order: all columns move together. Scab goes first (in
+    // the same order): the grid keeps its cells between reorders while it lies still.
     s.grid.Sort(s.ps.x);
-    s.ps.Permute(s.grid.MortonOrder());
+    if (any_scab) {
+      order_ = s.grid.MortonOrder();
+      std::stable_partition(order_.begin(), order_.end(), [&](std::uint32_t i) { return s.IsFrozen(i); });
+      s.ps.Permute(order_);
+    } else {
+      s.ps.Permute(s.grid.MortonOrder());
+    }
   }
   const std::size_t n = s.ps.Size();
   // The moving particles' indices and the frozen marks, only once something is frozen (a scene
   // without scab keeps neither).
   frozen_.clear();
   s.moving_index.clear();
-  if (s.freeze_threshold < std::numeric_limits<float>::infinity()) {
+  if (any_scab) {
     for (std::size_t i = 0; i < n; ++i) {
       if (!s.IsFrozen(i)) s.moving_index.push_back(static_cast<std::uint32_t>(i));
       else s.ps.v[i].setZero();  // scab is at rest
@@ -361,7 +369,10 @@ void NeighborSearch::Run(SimState& s) {
   s.color_normals_step = -1;
   s.pair_length_step = -1;
   s.pair_delta_step = -1;
-  s.grid.Build(s.ps.x, frozen_);
+  // The scab ahead of the first moving particle (all of it since the last reorder, and what
+  // congealed there since).
+  const std::size_t settled = s.moving_index.empty() ? (frozen_.empty() ? 0 : n) : s.moving_index.front();
+  s.grid.Build(s.ps.x, frozen_, settled);
   for (auto& a : s.ps.a) a.setZero();
   s.stage_dt_limit = std::numeric_limits<double>::infinity();
 }

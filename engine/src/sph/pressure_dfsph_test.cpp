@@ -75,8 +75,12 @@ TEST(PressureDfsph, VectorFactorPassMatchesThePortableLoop) {
     EXPECT_LT(v_err, 1e-4);  // after the divergence-free solve, velocities of order 1 m/s
     EXPECT_LT(len_err, 1e-6);
     // And the block is dense where it should be: interior particles near ρ0 (scab counted).
-    std::size_t mid = vector.s.ps.Size() / 2;
-    while (vector.s.IsFrozen(mid)) ++mid;
+    std::size_t mid = 0;
+    const Eigen::Vector3d centre = Eigen::Vector3d::Constant(0.3);
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+      if (vector.s.IsFrozen(i)) continue;
+      if (vector.s.IsFrozen(mid) || (vector.s.ps.x[i] - centre).norm() < (vector.s.ps.x[mid] - centre).norm()) mid = i;
+    }
     EXPECT_NEAR(vector.s.ps.rho[mid], 1000.0, 30.0);
   }
 }

@@ -18,6 +18,7 @@ class NeighborSearch final : public Stage {
 
  private:
   std::vector<std::uint8_t> frozen_;  // scab gets lists only where flowing blood is near
+  std::vector<std::uint32_t> order_;  // a reorder's: scab first, each part in Morton order
 };
 
 /// @brief ρ_i = Σ_j m W_poly6 [MCG03 eq. 3], with the skin's share.
