@@ -102,7 +102,7 @@ void SurfaceTensionAkinci2013::Run(SimState& s) {
   // Scab is solid: it has no list and no colour normal.
   ParallelFor("surface_tension_normals", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
-    normals_[i] = (s.h * ColorGradient(s, i, wetting_)).cast<float>();
+    normals_[i] = (s.h * ColorGradient(s, i, wetting_, vector_kernels_)).cast<float>();
   });
   s.color_normals = &normals_;
   s.color_normals_weight = wetting_;
