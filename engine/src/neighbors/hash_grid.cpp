@@ -272,6 +272,7 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
     std::array<std::int64_t, 3> last_cell{-1, -1, -1};
     std::array<std::array<std::uint32_t, 2>, 27> ranges{}, settled_ranges{};
     int nranges = 0, nsettled = 0;
+    DenseRows rows, settled_rows;
     std::vector<std::uint32_t> scratch;
     std::vector<float> d2;
     std::vector<std::uint32_t> list;
@@ -291,8 +292,8 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
             dense ? std::array<std::int64_t, 3>{dense_cell_[i][3], dense_cell_[i][1], dense_cell_[i][2]} : CellOf(x[i]);
         if (c != last_cell) {
           last_cell = c;
-          nranges = dense ? DenseRanges(c, ranges) : NeighborRanges(c, ranges);
-          nsettled = settled ? settled->DenseRanges(c, settled_ranges) : 0;
+          nranges = dense ? DenseRanges(c, ranges, rows) : NeighborRanges(c, ranges);
+          nsettled = settled ? settled->DenseRanges(c, settled_ranges, settled_rows) : 0;
           std::size_t total = 0, longest = 0;
           for (int r = 0; r < nranges; ++r) {
             total += ranges[r][1] - ranges[r][0];

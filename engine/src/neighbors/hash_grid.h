@@ -126,9 +126,17 @@ class HashGrid {
   /// (with `lists`) the lists; false (nothing done) when the box holds too many empty cells.
   bool BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint8_t>& passive, std::size_t first,
                   bool lists);
+  /// @brief The rows around a (y, z) cell that DenseRanges last looked up: each as
+  /// {cell_start_ place less its first column, first column, last column}.
+  struct DenseRows {
+    std::int64_t y = -1, z = -1;
+    int count = 0;
+    std::array<std::array<std::int64_t, 3>, 9> row{};
+  };
   /// @brief The sorted-order ranges of the dense path's candidates around key c (first column
-  /// within reach, y and z cells), one a row.
-  int DenseRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges) const;
+  /// within reach, y and z cells), one a row; `rows` keeps the rows of the last (y, z) asked.
+  int DenseRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges,
+                  DenseRows& rows) const;
   /// @brief Copies the positions of the first `sorted` places of the cell order, by axis.
   void CopySorted(const std::vector<Eigen::Vector3d>& x, std::size_t sorted);
   /// @brief The neighbour lists, from each particle's cell (on the `dense` path its key) and the

@@ -175,32 +175,39 @@ bool HashGrid::BuildDense(const std::vector<Eigen::Vector3d>& x, const std::vect
   return true;
 }
 
-int HashGrid::DenseRanges(const std::array<std::int64_t, 3>& c,
-                          std::array<std::array<std::uint32_t, 2>, 27>& ranges) const {
-  const std::int64_t cy = c[1] - box_min_[1], cz = c[2] - box_min_[2];
-  const std::int64_t x0 = std::max<std::int64_t>(c[0] - box_min_[0], 0);
-  const std::int64_t x1 = std::min<std::int64_t>(c[0] + 2 * kDenseSplit - box_min_[0], box_cells_[0] - 1);
-  const std::int64_t y1 = std::min(cy + 1, box_cells_[1] - 1), z1 = std::min(cz + 1, box_cells_[2] - 1);
-  int nranges = 0;
-  if (x1 < x0) return 0;
-  for (std::int64_t z = std::max<std::int64_t>(cz - 1, 0); z <= z1; ++z) {
-    for (std::int64_t y = std::max<std::int64_t>(cy - 1, 0); y <= y1; ++y) {
-      const auto row = static_cast<std::size_t>(y + box_cells_[1] * z);
-      std::uint32_t b, e;
-      if (rows_full_) {
-        const std::size_t at = row * static_cast<std::size_t>(box_cells_[0]);
-        b = cell_start_[at + x0];
-        e = cell_start_[at + x1 + 1];
-      } else {
-        const std::int64_t lo = std::max<std::int64_t>(x0, row_lo_[row]);
-        const std::int64_t hi = std::min<std::int64_t>(x1, row_hi_[row]);
-        if (hi < lo) continue;  // also an empty row
-        const std::size_t at = row_offset_[row];
-        b = cell_start_[at + static_cast<std::size_t>(lo - row_lo_[row])];
-        e = cell_start_[at + static_cast<std::size_t>(hi - row_lo_[row]) + 1];
+int HashGrid::DenseRanges(const std::array<std::int64_t, 3>& c, std::array<std::array<std::uint32_t, 2>, 27>& ranges,
+                          DenseRows& rows) const {
+  // The up to 9 rows around (y, z), each as its first place in cell_start_ less its first column
+  // and its columns, found again only where (y, z) changes (consecutive particles mostly share
+  // it; the column changes at every other one).
+  if (c[1] != rows.y || c[2] != rows.z) {
+    rows.y = c[1];
+    rows.z = c[2];
+    rows.count = 0;
+    const std::int64_t cy = c[1] - box_min_[1], cz = c[2] - box_min_[2];
+    const std::int64_t y1 = std::min(cy + 1, box_cells_[1] - 1), z1 = std::min(cz + 1, box_cells_[2] - 1);
+    for (std::int64_t z = std::max<std::int64_t>(cz - 1, 0); z <= z1; ++z) {
+      for (std::int64_t y = std::max<std::int64_t>(cy - 1, 0); y <= y1; ++y) {
+        const auto row = static_cast<std::size_t>(y + box_cells_[1] * z);
+        if (rows_full_) {
+          const auto at = static_cast<std::int64_t>(row) * box_cells_[0];
+          rows.row[rows.count++] = {at, 0, box_cells_[0] - 1};
+        } else if (row_hi_[row] >= row_lo_[row]) {
+          const std::int64_t at = static_cast<std::int64_t>(row_offset_[row]) - row_lo_[row];
+          rows.row[rows.count++] = {at, row_lo_[row], row_hi_[row]};
+        }
       }
-      if (e > b) ranges[nranges++] = {b, e};
     }
+  }
+  const std::int64_t x0 = c[0] - box_min_[0], x1 = c[0] + 2 * kDenseSplit - box_min_[0];
+  int nranges = 0;
+  for (int r = 0; r < rows.count; ++r) {
+    const auto& [at, lo, hi] = rows.row[r];
+    const std::int64_t a = std::max(x0, lo), b = std::min(x1, hi);
+    if (b < a) continue;
+    const std::uint32_t begin = cell_start_[static_cast<std::size_t>(at + a)];
+    const std::uint32_t end = cell_start_[static_cast<std::size_t>(at + b + 1)];
+    if (end > begin) ranges[nranges++] = {begin, end};
   }
   return nranges;
 }
