@@ -54,6 +54,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     FactorSums& acc) {
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
   const __m256 zero = _mm256_setzero_ps(), vhalf = _mm256_set1_ps(0.5f), vhalf3 = _mm256_set1_ps(1.5f);
+  const __m256 vtiny = _mm256_set1_ps(1e-30f);
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
@@ -72,8 +73,9 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
     const __m256 valid = _mm256_and_ps(inside, _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
     // 1/|r| from the reciprocal square root and one Newton step (within 3·10⁻⁷ of the quotient):
-    // the square root and the division would queue eight pairs on the one divider.
-    const __m256 guess = _mm256_rsqrt_ps(r2);
+    // the square root and the division would queue eight pairs on the one divider. (A pair all
+    // but coincident, |r| < 10⁻¹⁵ m, takes 1/|r| = 10¹⁵: finite, where rsqrt would give ∞.)
+    const __m256 guess = _mm256_rsqrt_ps(_mm256_max_ps(r2, vtiny));
     const __m256 step = _mm256_mul_ps(vhalf, _mm256_mul_ps(r2, _mm256_mul_ps(guess, guess)));
     const __m256 inv = _mm256_mul_ps(guess, _mm256_sub_ps(vhalf3, step));
     const __m256 len = _mm256_min_ps(vh, _mm256_mul_ps(r2, inv));
