@@ -156,9 +156,18 @@ test('a viewer whose server comes back without its session says so and stops rec
   const page = await browser.newPage({ viewport: { width: 800, height: 500 } });
   const errors = [];
   page.on('pageerror', (e) => errors.push(e.message));
+  // The server goes away while the page is still starting: its parameter schema is held back
+  // until the server is gone, and the page must notice all the same.
+  let releaseSchema;
+  const schemaHeld = new Promise((resolve) => { releaseSchema = resolve; });
+  await page.route('**/api/v1/schema', async (route) => {
+    await schemaHeld;
+    await route.continue().catch(() => route.abort().catch(() => {}));
+  });
   await page.goto(new URL(`/?session=${id}`, first.url).toString());
   await page.waitForFunction(() => document.querySelector('#session-label').textContent.includes('session'));
   await stopServer(first);
+  releaseSchema();
   const second = await startServer(['--port', port]);
   try {
     const text = await waitFor(async () => {

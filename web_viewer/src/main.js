@@ -193,7 +193,11 @@ function connect() {
   const url = `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/api/v1/sessions/${sessionId}/stream?${q}`;
   socket = new WebSocket(url);
   socket.binaryType = 'arraybuffer';
-  socket.onopen = () => { retry = 0; ui.banner.hidden = true; };
+  socket.onopen = () => {
+    retry = 0;
+    ui.banner.hidden = true;
+    loadPanel();
+  };
   socket.onmessage = (ev) => {
     let m;
     try {
@@ -336,16 +340,36 @@ async function start() {
   for (const w of state.wounds || []) for (const p of w.path) cuts.expandByPoint(new THREE.Vector3(p[0], p[1], p[2]));
   frameCamera(cuts.isEmpty() ? skin.geometry.boundingBox : cuts.expandByScalar(0.03));
   onState(state);
-  const schema = await request('GET', '/api/v1/schema');
-  buildPanel(ui.params, schema, () => state.scene, async (patch) => {
-    try {
-      onState(await request('PATCH', `/api/v1/sessions/${sessionId}`, patch));
-    } catch (e) {
-      banner(e.message);
-    }
-  });
+  // The stream first: from here a server that goes away is noticed, and said, by its reconnects.
   connect();
   animate();
   if (created) ui.play.click();
+  await loadPanel();
+}
+
+// The parameter panel, from the server's schema; where that fails (the server went away as the
+// page started), the stream's next open tries again. While the stream is down its own banner
+// says what became of the server.
+let panelLoaded = false, panelLoading = null;
+function loadPanel() {
+  if (panelLoaded || panelLoading) return panelLoading;
+  panelLoading = (async () => {
+    try {
+      const schema = await request('GET', '/api/v1/schema');
+      buildPanel(ui.params, schema, () => state.scene, async (patch) => {
+        try {
+          onState(await request('PATCH', `/api/v1/sessions/${sessionId}`, patch));
+        } catch (e) {
+          banner(e.message);
+        }
+      });
+      panelLoaded = true;
+    } catch (e) {
+      if (socket && socket.readyState === WebSocket.OPEN) banner(`The parameters could not be loaded: ${e.message}`);
+    } finally {
+      panelLoading = null;
+    }
+  })();
+  return panelLoading;
 }
 start().catch((e) => banner(`The viewer could not start: ${e.message}`, true));
