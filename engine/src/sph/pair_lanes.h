@@ -100,11 +100,15 @@ __attribute__((target("avx2"))) inline void LoadPairs(const Index* j, const floa
   for (int a = 0; a < 3; ++a) r[a] = _mm256_load_ps(tail[a]);
 }
 
+/// @brief The sum of the four lanes.
+__attribute__((target("avx2"))) inline float HorizontalSum(__m128 v) {
+  const __m128 s2 = _mm_add_ps(v, _mm_movehl_ps(v, v));
+  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+}
+
 /// @brief The sum of the eight lanes.
 __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
-  const __m128 s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-  const __m128 s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
-  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+  return HorizontalSum(_mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1)));
 }
 
 /// @brief x_i − x_j by axis for eight neighbours, taken in double and rounded to float (as the

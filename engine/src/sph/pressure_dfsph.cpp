@@ -137,11 +137,6 @@ __attribute__((target("avx2"))) inline __m256 Rows2(const Eigen::Vector4f* rows,
   return _mm256_set_m128(_mm_loadu_ps(rows[b].data()), _mm_loadu_ps(rows[a].data()));
 }
 
-__attribute__((target("avx2"))) inline float Sum4(__m128 v) {
-  const __m128 s2 = _mm_add_ps(v, _mm_movehl_ps(v, v));
-  return _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
-}
-
 // Σ_k (v_i − v_j)·g_k over the pairs k0 … k1 − 1.
 __attribute__((target("avx2"))) float RateSumAvx2(const Eigen::Vector4f* vf, const std::uint32_t* j,
                                                   const Eigen::Vector4f* g, std::size_t k0, std::size_t k1,
@@ -165,7 +160,7 @@ __attribute__((target("avx2"))) float RateSumAvx2(const Eigen::Vector4f* vf, con
   if (k < k1) {
     sum = _mm_add_ps(sum, _mm_mul_ps(_mm_sub_ps(vi4, _mm_loadu_ps(vf[j[k]].data())), _mm_loadu_ps(g[k].data())));
   }
-  return Sum4(sum);
+  return HorizontalSum(sum);
 }
 
 // K_i + K_j for pairs k and k + 1, each over its four lanes.
