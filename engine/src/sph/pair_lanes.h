@@ -111,21 +111,33 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
   return HorizontalSum(_mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1)));
 }
 
+/// @brief The first three lanes of eight rows of four floats, by axis: rows l and l + 4 share a
+/// register (low and high half), and the 4×4 transpose then runs per half.
+__attribute__((target("avx2"))) inline void RowsByAxis(const __m128 (&row)[8], __m256 (&out)[3]) {
+  const __m256 r0 = _mm256_set_m128(row[4], row[0]), r1 = _mm256_set_m128(row[5], row[1]);
+  const __m256 r2 = _mm256_set_m128(row[6], row[2]), r3 = _mm256_set_m128(row[7], row[3]);
+  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
+  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
+  out[0] = _mm256_shuffle_ps(t0, t2, 0x44);
+  out[1] = _mm256_shuffle_ps(t0, t2, 0xEE);
+  out[2] = _mm256_shuffle_ps(t1, t3, 0x44);
+}
+
 /// @brief x_i − x_j by axis for eight neighbours, taken in double and rounded to float (as the
-/// portable loops round Delta()), from scalar loads of the eight rows: on some CPUs (AMD's Zen) the
-/// gathers cost more than the loads they replace.
+/// portable loops round Delta()): each row's three doubles in one masked load, less x_i, rounded
+/// to four floats, then transposed. (On some CPUs, AMD's Zen, gathers cost more than the loads
+/// they replace; the doubles' scalar loads took half as many instructions again.)
 __attribute__((target("avx2"))) inline void OffsetsByRows(const double* x, __m256i idx, const Eigen::Vector3d& xi,
                                                           __m256 (&r)[3]) {
   alignas(32) std::uint32_t j[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(j), idx);
-  const double* p[8];
-  for (int l = 0; l < 8; ++l) p[l] = x + 3 * std::size_t{j[l]};
-  for (int a = 0; a < 3; ++a) {
-    const __m256d xa = _mm256_set1_pd(xi[a]);
-    const __m256d lo = _mm256_sub_pd(xa, _mm256_setr_pd(p[0][a], p[1][a], p[2][a], p[3][a]));
-    const __m256d hi = _mm256_sub_pd(xa, _mm256_setr_pd(p[4][a], p[5][a], p[6][a], p[7][a]));
-    r[a] = _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
+  const __m256i three = _mm256_setr_epi64x(-1, -1, -1, 0);
+  const __m256d xi4 = _mm256_maskload_pd(xi.data(), three);
+  __m128 rows[8];
+  for (int l = 0; l < 8; ++l) {
+    rows[l] = _mm256_cvtpd_ps(_mm256_sub_pd(xi4, _mm256_maskload_pd(x + 3 * std::size_t{j[l]}, three)));
   }
+  RowsByAxis(rows, r);
 }
 
 /// @brief The first three of four floats a row (rows[4j …]) for eight rows j, by axis: eight
@@ -133,15 +145,9 @@ __attribute__((target("avx2"))) inline void OffsetsByRows(const double* x, __m25
 __attribute__((target("avx2"))) inline void LoadRows4(const float* rows, __m256i idx, __m256 (&out)[3]) {
   alignas(32) std::uint32_t j[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(j), idx);
-  auto row = [&](int l) { return _mm_loadu_ps(rows + 4 * std::size_t{j[l]}); };
-  // Rows l and l + 4 share a register (low and high half); the 4×4 transpose then runs per half.
-  const __m256 r0 = _mm256_set_m128(row(4), row(0)), r1 = _mm256_set_m128(row(5), row(1));
-  const __m256 r2 = _mm256_set_m128(row(6), row(2)), r3 = _mm256_set_m128(row(7), row(3));
-  const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
-  const __m256 t2 = _mm256_unpacklo_ps(r2, r3), t3 = _mm256_unpackhi_ps(r2, r3);
-  out[0] = _mm256_shuffle_ps(t0, t2, 0x44);
-  out[1] = _mm256_shuffle_ps(t0, t2, 0xEE);
-  out[2] = _mm256_shuffle_ps(t1, t3, 0x44);
+  __m128 row[8];
+  for (int l = 0; l < 8; ++l) row[l] = _mm_loadu_ps(rows + 4 * std::size_t{j[l]});
+  RowsByAxis(row, out);
 }
 
 /// @brief Eight rows of four floats (x, y, z, 0) from three vectors by axis, LoadRows4's inverse:

@@ -41,9 +41,10 @@ struct FactorSums {
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // The factor pass's pair loop eight pairs at a time (open axes only: no minimum image), the last
-// eight masked to the pairs there are. The offsets are taken in double and rounded, as in the
-// scalar loop, and written with the lengths where out_delta is given; the kernel sums are in float
-// lanes (the scalar loop sums the density's in double). The pairs with moving neighbours are
+// eight masked to the pairs there are or, without scab, taken as the list's last eight. The
+// offsets are taken in double and rounded, as in the scalar loop, and written with the lengths
+// where out_delta is given; the kernel sums are in float lanes (the scalar loop sums the
+// density's in double). The pairs with moving neighbours are
 // written from out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen
 // neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
@@ -61,9 +62,22 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
   const __m256 vthreshold = _mm256_set1_ps(threshold);
   alignas(32) std::uint32_t jj[8];
   for (std::size_t c = 0; c < m; c += 8) {
-    __m256i live;
-    const __m256i idx = LoadLiveIndices(j, c, m, live);
-    const std::size_t count = std::min<std::size_t>(m - c, 8);
+    // Without scab, a list's last partial eight is taken as its last eight pairs, whole: the
+    // lanes before c are written again with the same values and left out of the sums (`fresh`).
+    // The partial eight's lane-by-lane loads and stores had cost a quarter of the loop.
+    std::size_t at = c;
+    __m256i live, idx;
+    __m256 fresh = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+    if (!kAnyFrozen && c + 8 > m && m >= 8) {
+      at = m - 8;
+      live = _mm256_set1_epi32(-1);
+      idx = LoadIndices(j + at);
+      fresh = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                                                     _mm256_set1_epi32(static_cast<int>(c - at) - 1)));
+    } else {
+      idx = LoadLiveIndices(j, c, m, live);
+    }
+    const std::size_t count = std::min<std::size_t>(m - at, 8);
     __m256 r[3], vj[3];
     OffsetsByRows(x, idx, xi, r);
     LoadRows4(vf, idx, vj);  // the velocities are four floats a row
@@ -83,9 +97,9 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     const __m256 f = _mm256_and_ps(valid, _mm256_mul_ps(_mm256_mul_ps(vscale, _mm256_mul_ps(q, q)), inv));
     const __m256 g0 = _mm256_mul_ps(f, r[0]), g1 = _mm256_mul_ps(f, r[1]), g2 = _mm256_mul_ps(f, r[2]);
     // Beyond the support (float rounding at h) the pair has no term: its length reads h.
-    StoreLive(out_len, c, m, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
+    StoreLive(out_len, at, m, _mm256_blendv_ps(_mm256_and_ps(_mm256_cmp_ps(r2, zero, _CMP_GT_OQ), vh), len, valid));
     if (out_delta) {
-      for (int a = 0; a < 3; ++a) StoreLive(out_delta[a], c, m, r[a]);
+      for (int a = 0; a < 3; ++a) StoreLive(out_delta[a], at, m, r[a]);
     }
     __m128 rows[8];
     TransposeRows4(g0, g1, g2, rows);
@@ -103,24 +117,25 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
         out_count += (frozen_bits >> l & 1) ^ 1;
       }
     } else if (count == 8) {
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), idx);
-      for (int l = 0; l < 8; ++l) _mm_storeu_ps(out_g[out_count + l].data(), rows[l]);
-      out_count += 8;
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + at), idx);
+      for (int l = 0; l < 8; ++l) _mm_storeu_ps(out_g[at + l].data(), rows[l]);
+      out_count = at + 8;
     } else {
       for (std::size_t l = 0; l < count; ++l) {
         out_j[out_count] = j[c + l];
         _mm_storeu_ps(out_g[out_count++].data(), rows[l]);
       }
     }
-    sgx = _mm256_add_ps(sgx, g0);
-    sgy = _mm256_add_ps(sgy, g1);
-    sgz = _mm256_add_ps(sgz, g2);
-    ssq = _mm256_add_ps(ssq, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(g0, g0), _mm256_mul_ps(g1, g1)),
-                                           _mm256_mul_ps(g2, g2)));
-    srate = _mm256_add_ps(srate, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(vix, vj[0]), g0),
-                                                             _mm256_mul_ps(_mm256_sub_ps(viy, vj[1]), g1)),
-                                               _mm256_mul_ps(_mm256_sub_ps(viz, vj[2]), g2)));
-    const __m256 w = _mm256_and_ps(inside, _mm256_sub_ps(vh2, r2));
+    const __m256 s0 = _mm256_and_ps(fresh, g0), s1 = _mm256_and_ps(fresh, g1), s2 = _mm256_and_ps(fresh, g2);
+    sgx = _mm256_add_ps(sgx, s0);
+    sgy = _mm256_add_ps(sgy, s1);
+    sgz = _mm256_add_ps(sgz, s2);
+    ssq = _mm256_add_ps(ssq, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(s0, s0), _mm256_mul_ps(s1, s1)),
+                                           _mm256_mul_ps(s2, s2)));
+    srate = _mm256_add_ps(srate, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(vix, vj[0]), s0),
+                                                             _mm256_mul_ps(_mm256_sub_ps(viy, vj[1]), s1)),
+                                               _mm256_mul_ps(_mm256_sub_ps(viz, vj[2]), s2)));
+    const __m256 w = _mm256_and_ps(_mm256_and_ps(fresh, inside), _mm256_sub_ps(vh2, r2));
     skernel = _mm256_add_ps(skernel, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
   }
   acc.grad += Eigen::Vector3f(HorizontalSum(sgx), HorizontalSum(sgy), HorizontalSum(sgz));
