@@ -5,10 +5,11 @@ namespace bleedsim::detail {
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define BLEEDSIM_HAVE_AVX2_LOOPS 1
-/// @brief Whether this CPU has AVX2 and POPCNT (asked once): the vector loops compiled with
-/// target("avx2,popcnt") may run; elsewhere their portable loops do.
+/// @brief Whether this CPU has AVX2, FMA and POPCNT (asked once; every AVX2 CPU so far has the
+/// others): the vector loops compiled for them may run; elsewhere their portable loops do.
 inline bool CpuHasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
+  static const bool has =
+      __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("popcnt");
   return has;
 }
 #endif

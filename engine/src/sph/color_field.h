@@ -13,7 +13,7 @@ namespace bleedsim::detail {
 /// @brief Σ_j (m/max(ρ_j, ρ_min))(h² − r²)² r over a particle's m pairs eight at a time, from the
 /// pairs' offsets by axis (`delta`, from its first pair), the last eight masked.
 template <class Index>
-__attribute__((target("avx2"))) Eigen::Vector3f ColorSumAvx2(const Index* j, std::size_t m, const float* const* delta,
+__attribute__((target("avx2,fma"))) Eigen::Vector3f ColorSumAvx2(const Index* j, std::size_t m, const float* const* delta,
                                                              const float* rho, float h2, float mass, float rho_min) {
   const __m256 zero = _mm256_setzero_ps(), vh2 = _mm256_set1_ps(h2), vmass = _mm256_set1_ps(mass);
   const __m256 vrho_min = _mm256_set1_ps(rho_min);
@@ -23,13 +23,12 @@ __attribute__((target("avx2"))) Eigen::Vector3f ColorSumAvx2(const Index* j, std
     const __m256i idx = LoadLiveIndices(j, c, m, live);
     __m256 r[3];
     for (int a = 0; a < 3; ++a) r[a] = LoadLive(delta[a], c, m, live);
-    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
-                                    _mm256_mul_ps(r[2], r[2]));
+    const __m256 r2 = _mm256_fmadd_ps(r[0], r[0], _mm256_fmadd_ps(r[1], r[1], _mm256_mul_ps(r[2], r[2])));
     const __m256 q = _mm256_sub_ps(vh2, r2);
     const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(q, zero, _CMP_GT_OQ));
     const __m256 rho_j = _mm256_max_ps(_mm256_i32gather_ps(rho, idx, 4), vrho_min);
     const __m256 w = _mm256_and_ps(inside, _mm256_mul_ps(_mm256_div_ps(vmass, rho_j), _mm256_mul_ps(q, q)));
-    for (int a = 0; a < 3; ++a) sum[a] = _mm256_add_ps(sum[a], _mm256_mul_ps(w, r[a]));
+    for (int a = 0; a < 3; ++a) sum[a] = _mm256_fmadd_ps(w, r[a], sum[a]);
   }
   return {HorizontalSum(sum[0]), HorizontalSum(sum[1]), HorizontalSum(sum[2])};
 }

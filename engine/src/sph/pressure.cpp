@@ -34,7 +34,7 @@ struct ForceInputs {
 // rounded to float; they and the lengths are written to delta_out and len_out where these are
 // given, as the portable loop writes them. Adds Σ f_ij r_ij to sum (the force is −sum).
 template <class Index>
-__attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t m, const ForceInputs& in,
+__attribute__((target("avx2,fma"))) void ForcePairsAvx2(const Index* j, std::size_t m, const ForceInputs& in,
                                                     const Eigen::Vector3d& xi, const Eigen::Vector4f& vi,
                                                     float pi_rho2, float rho_i, float* len_out,
                                                     float* const* delta_out, Eigen::Vector3d& sum) {
@@ -52,9 +52,8 @@ __attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t 
     OffsetsByRows(in.x, idx, xi, r);
     __m256 vj[3], vr = zero;
     LoadRows4(in.v, idx, vj);
-    for (int a = 0; a < 3; ++a) vr = _mm256_add_ps(vr, _mm256_mul_ps(_mm256_sub_ps(vi_a[a], vj[a]), r[a]));
-    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
-                                    _mm256_mul_ps(r[2], r[2]));
+    for (int a = 0; a < 3; ++a) vr = _mm256_fmadd_ps(_mm256_sub_ps(vi_a[a], vj[a]), r[a], vr);
+    const __m256 r2 = _mm256_fmadd_ps(r[0], r[0], _mm256_fmadd_ps(r[1], r[1], _mm256_mul_ps(r[2], r[2])));
     const __m256 len = _mm256_min_ps(vh, _mm256_sqrt_ps(r2));
     if (len_out) StoreLive(len_out, c, m, len);
     if (delta_out) {
@@ -73,7 +72,7 @@ __attribute__((target("avx2"))) void ForcePairsAvx2(const Index* j, std::size_t 
     const __m256 on = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(len, zero, _CMP_GT_OQ));
     const __m256 term = _mm256_mul_ps(_mm256_mul_ps(vscale, pair), _mm256_mul_ps(q, q));
     const __m256 f = _mm256_and_ps(on, _mm256_div_ps(term, len));
-    for (int a = 0; a < 3; ++a) acc[a] = _mm256_add_ps(acc[a], _mm256_mul_ps(f, r[a]));
+    for (int a = 0; a < 3; ++a) acc[a] = _mm256_fmadd_ps(f, r[a], acc[a]);
   }
   for (int a = 0; a < 3; ++a) sum[a] += HorizontalSum(acc[a]);
 }

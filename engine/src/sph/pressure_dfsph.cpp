@@ -48,7 +48,7 @@ struct FactorSums {
 // written from out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen
 // neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
-__attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
+__attribute__((target("avx2,fma"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
     std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
@@ -81,8 +81,7 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     __m256 r[3], vj[3];
     OffsetsByRows(x, idx, xi, r);
     LoadRows4(vf, idx, vj);  // the velocities are four floats a row
-    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
-                                    _mm256_mul_ps(r[2], r[2]));
+    const __m256 r2 = _mm256_fmadd_ps(r[0], r[0], _mm256_fmadd_ps(r[1], r[1], _mm256_mul_ps(r[2], r[2])));
     // (A lane past the list has no term.)
     const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
     const __m256 valid = _mm256_and_ps(inside, _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
@@ -130,13 +129,12 @@ __attribute__((target("avx2"))) std::size_t FactorPairsAvx2(
     sgx = _mm256_add_ps(sgx, s0);
     sgy = _mm256_add_ps(sgy, s1);
     sgz = _mm256_add_ps(sgz, s2);
-    ssq = _mm256_add_ps(ssq, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(s0, s0), _mm256_mul_ps(s1, s1)),
-                                           _mm256_mul_ps(s2, s2)));
-    srate = _mm256_add_ps(srate, _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(vix, vj[0]), s0),
-                                                             _mm256_mul_ps(_mm256_sub_ps(viy, vj[1]), s1)),
-                                               _mm256_mul_ps(_mm256_sub_ps(viz, vj[2]), s2)));
+    ssq = _mm256_fmadd_ps(s0, s0, _mm256_fmadd_ps(s1, s1, _mm256_fmadd_ps(s2, s2, ssq)));
+    srate = _mm256_fmadd_ps(_mm256_sub_ps(vix, vj[0]), s0,
+                            _mm256_fmadd_ps(_mm256_sub_ps(viy, vj[1]), s1,
+                                            _mm256_fmadd_ps(_mm256_sub_ps(viz, vj[2]), s2, srate)));
     const __m256 w = _mm256_and_ps(_mm256_and_ps(fresh, inside), _mm256_sub_ps(vh2, r2));
-    skernel = _mm256_add_ps(skernel, _mm256_mul_ps(w, _mm256_mul_ps(w, w)));
+    skernel = _mm256_fmadd_ps(w, _mm256_mul_ps(w, w), skernel);
   }
   acc.grad += Eigen::Vector3f(HorizontalSum(sgx), HorizontalSum(sgy), HorizontalSum(sgz));
   acc.squares += HorizontalSum(ssq);
@@ -153,7 +151,7 @@ __attribute__((target("avx2"))) inline __m256 Rows2(const Eigen::Vector4f* rows,
 }
 
 // Σ_k (v_i − v_j)·g_k over the pairs k0 … k1 − 1.
-__attribute__((target("avx2"))) float RateSumAvx2(const Eigen::Vector4f* vf, const std::uint32_t* j,
+__attribute__((target("avx2,fma"))) float RateSumAvx2(const Eigen::Vector4f* vf, const std::uint32_t* j,
                                                   const Eigen::Vector4f* g, std::size_t k0, std::size_t k1,
                                                   const Eigen::Vector4f& vi) {
   const __m128 vi4 = _mm_loadu_ps(vi.data());
@@ -163,17 +161,17 @@ __attribute__((target("avx2"))) float RateSumAvx2(const Eigen::Vector4f* vf, con
   for (; k + 4 <= k1; k += 4) {
     const __m256 d0 = _mm256_sub_ps(vi8, Rows2(vf, j[k], j[k + 1]));
     const __m256 d1 = _mm256_sub_ps(vi8, Rows2(vf, j[k + 2], j[k + 3]));
-    s0 = _mm256_add_ps(s0, _mm256_mul_ps(d0, _mm256_loadu_ps(g[k].data())));
-    s1 = _mm256_add_ps(s1, _mm256_mul_ps(d1, _mm256_loadu_ps(g[k + 2].data())));
+    s0 = _mm256_fmadd_ps(d0, _mm256_loadu_ps(g[k].data()), s0);
+    s1 = _mm256_fmadd_ps(d1, _mm256_loadu_ps(g[k + 2].data()), s1);
   }
   if (k + 2 <= k1) {
-    s0 = _mm256_add_ps(s0, _mm256_mul_ps(_mm256_sub_ps(vi8, Rows2(vf, j[k], j[k + 1])), _mm256_loadu_ps(g[k].data())));
+    s0 = _mm256_fmadd_ps(_mm256_sub_ps(vi8, Rows2(vf, j[k], j[k + 1])), _mm256_loadu_ps(g[k].data()), s0);
     k += 2;
   }
   const __m256 s = _mm256_add_ps(s0, s1);
   __m128 sum = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
   if (k < k1) {
-    sum = _mm_add_ps(sum, _mm_mul_ps(_mm_sub_ps(vi4, _mm_loadu_ps(vf[j[k]].data())), _mm_loadu_ps(g[k].data())));
+    sum = _mm_fmadd_ps(_mm_sub_ps(vi4, _mm_loadu_ps(vf[j[k]].data())), _mm_loadu_ps(g[k].data()), sum);
   }
   return HorizontalSum(sum);
 }
@@ -185,22 +183,22 @@ __attribute__((target("avx2"))) inline __m256 Factors2(__m256 ki8, const float* 
 }
 
 // Σ_k (K_i + K_j) g_k over the pairs k0 … k1 − 1, four floats (the fourth 0).
-__attribute__((target("avx2"))) void PushSumAvx2(const float* kf, const std::uint32_t* j, const Eigen::Vector4f* g,
+__attribute__((target("avx2,fma"))) void PushSumAvx2(const float* kf, const std::uint32_t* j, const Eigen::Vector4f* g,
                                                  std::size_t k0, std::size_t k1, float ki, float* out) {
   const __m256 ki8 = _mm256_set1_ps(ki);
   __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
   std::size_t k = k0;
   for (; k + 4 <= k1; k += 4) {
-    s0 = _mm256_add_ps(s0, _mm256_mul_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data())));
-    s1 = _mm256_add_ps(s1, _mm256_mul_ps(Factors2(ki8, kf, j, k + 2), _mm256_loadu_ps(g[k + 2].data())));
+    s0 = _mm256_fmadd_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data()), s0);
+    s1 = _mm256_fmadd_ps(Factors2(ki8, kf, j, k + 2), _mm256_loadu_ps(g[k + 2].data()), s1);
   }
   if (k + 2 <= k1) {
-    s0 = _mm256_add_ps(s0, _mm256_mul_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data())));
+    s0 = _mm256_fmadd_ps(Factors2(ki8, kf, j, k), _mm256_loadu_ps(g[k].data()), s0);
     k += 2;
   }
   const __m256 s = _mm256_add_ps(s0, s1);
   __m128 sum = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
-  if (k < k1) sum = _mm_add_ps(sum, _mm_mul_ps(_mm_set1_ps(ki + kf[j[k]]), _mm_loadu_ps(g[k].data())));
+  if (k < k1) sum = _mm_fmadd_ps(_mm_set1_ps(ki + kf[j[k]]), _mm_loadu_ps(g[k].data()), sum);
   _mm_storeu_ps(out, sum);
 }
 #endif

@@ -43,7 +43,7 @@ struct TensionInputs {
 // (length 0, index 0). The terms are the portable loop's, in float lanes: the cohesion spline's
 // two branches blended, a frozen neighbour's curvature term masked off.
 template <class Index>
-__attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j, std::size_t m, const float* len,
+__attribute__((target("avx2,fma"))) Eigen::Vector3f TensionPairsAvx2(const Index* j, std::size_t m, const float* len,
                                                                   const float* const* delta, const TensionInputs& in,
                                                                   float rho_i, const Eigen::Vector3f& ni) {
   const __m256 zero = _mm256_setzero_ps();
@@ -78,7 +78,7 @@ __attribute__((target("avx2"))) Eigen::Vector3f TensionPairsAvx2(const Index* j,
       const __m256i ia = _mm256_add_epi32(idx3, _mm256_set1_epi32(a));
       const __m256 nj = _mm256_mask_i32gather_ps(zero, in.normals, ia, all_ps, 4);
       const __m256 curvature = _mm256_and_ps(moving, _mm256_sub_ps(vn[a], nj));
-      sum[a] = _mm256_add_ps(sum[a], _mm256_mul_ps(scale, _mm256_add_ps(_mm256_mul_ps(cohesion, r[a]), curvature)));
+      sum[a] = _mm256_fmadd_ps(scale, _mm256_fmadd_ps(cohesion, r[a], curvature), sum[a]);
     }
   }
   return -Eigen::Vector3f(HorizontalSum(sum[0]), HorizontalSum(sum[1]), HorizontalSum(sum[2]));

@@ -24,7 +24,7 @@ namespace {
 // (the portable loop sums in double): Σ μ_ij (m/ρ_j) ∇²W_ij (v_j − v_i), ∇²W = lap·(h − |r|).
 // velocity and weight are the rows of ViscosityUeda's velocity_ and weight_.
 template <class Index>
-__attribute__((target("avx2"))) Eigen::Vector3f LaplacianPairsAvx2(const Index* j, std::size_t m, const float* len,
+__attribute__((target("avx2,fma"))) Eigen::Vector3f LaplacianPairsAvx2(const Index* j, std::size_t m, const float* len,
                                                                    const float* velocity, const float* weight,
                                                                    const Eigen::Vector4f& vi, float mu_i, float h,
                                                                    float lap) {
@@ -44,7 +44,7 @@ __attribute__((target("avx2"))) Eigen::Vector3f LaplacianPairsAvx2(const Index* 
     // (A length rounded to float can exceed h by its last bit: no negative Laplacian.)
     const __m256 reach = _mm256_max_ps(zero, _mm256_sub_ps(vh, LoadLive(len, c, m, live)));
     const __m256 f = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_mul_ps(_mm256_mul_ps(mu_w, vlap), reach));
-    for (int a = 0; a < 3; ++a) acc[a] = _mm256_add_ps(acc[a], _mm256_mul_ps(f, _mm256_sub_ps(vj[a], vi_a[a])));
+    for (int a = 0; a < 3; ++a) acc[a] = _mm256_fmadd_ps(f, _mm256_sub_ps(vj[a], vi_a[a]), acc[a]);
   }
   return {HorizontalSum(acc[0]), HorizontalSum(acc[1]), HorizontalSum(acc[2])};
 }

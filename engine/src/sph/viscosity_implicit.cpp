@@ -42,7 +42,7 @@ struct PreconditionInputs {
 // c·x_ij·x_ijᵀ summed as six scalars into the frozen or the moving sums, and the moving pairs'
 // √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed.
 template <class Index>
-__attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
+__attribute__((target("avx2,fma"))) std::size_t PreconditionPairsAvx2(
     const Index* j, std::size_t m, const float* len, const float* const* delta, const PreconditionInputs& in,
     float mu_i, float base, Eigen::Vector3f* pair, std::uint32_t* pair_j, std::array<double, 6>& frozen_sum,
     std::array<double, 6>& moving_sum) {
@@ -57,8 +57,7 @@ __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
     __m256i idx;
     __m256 l, r[3];
     LoadPairs(j, len, delta, k, m, idx, l, r);
-    const __m256 r2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[1], r[1])),
-                                    _mm256_mul_ps(r[2], r[2]));
+    const __m256 r2 = _mm256_fmadd_ps(r[0], r[0], _mm256_fmadd_ps(r[1], r[1], _mm256_mul_ps(r[2], r[2])));
     // Within the support and apart (a padded lane has length 0).
     const __m256 valid = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(l, vh, _CMP_LT_OQ), _mm256_cmp_ps(l, zero, _CMP_GT_OQ)),
                                        _mm256_cmp_ps(r2, zero, _CMP_GT_OQ));
@@ -77,8 +76,8 @@ __attribute__((target("avx2"))) std::size_t PreconditionPairsAvx2(
     const __m256 rr[6] = {_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[0], r[1]), _mm256_mul_ps(r[0], r[2]),
                           _mm256_mul_ps(r[1], r[1]), _mm256_mul_ps(r[1], r[2]), _mm256_mul_ps(r[2], r[2])};
     for (int a = 0; a < 6; ++a) {
-      frozen[a] = _mm256_add_ps(frozen[a], _mm256_mul_ps(c_frozen, rr[a]));
-      moving[a] = _mm256_add_ps(moving[a], _mm256_mul_ps(c_moving, rr[a]));
+      frozen[a] = _mm256_fmadd_ps(c_frozen, rr[a], frozen[a]);
+      moving[a] = _mm256_fmadd_ps(c_moving, rr[a], moving[a]);
     }
     // The moving pairs' √c·x_ij, packed in order.
     auto kept = static_cast<unsigned>(_mm256_movemask_ps(_mm256_andnot_ps(is_frozen, valid)));
