@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 
 namespace bleedsim::detail {
@@ -273,15 +274,18 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
     std::array<std::array<std::uint32_t, 2>, 27> ranges{}, settled_ranges{};
     int nranges = 0, nsettled = 0;
     DenseRows rows, settled_rows;
-    std::vector<std::uint32_t> scratch;
     std::vector<float> d2;
-    std::vector<std::uint32_t> list;
+    // The block's lists, `used` entries of it: each particle's filter writes straight to its end
+    // (with 8 entries of slack for the vector filter's whole stores), sized once the ranges and
+    // with them the most candidates are known.
+    std::unique_ptr<std::uint32_t[]> list;  // (left uninitialised: each entry is written before read)
+    std::size_t capacity = 0, used = 0, total = 0;
     for (std::size_t b = b0; b < b1; ++b) {
-      list.clear();
+      used = 0;
       const std::size_t lo = b << kBlockShift;
       const std::size_t hi = std::min(n, lo + (std::size_t{1} << kBlockShift));
       for (std::size_t i = lo; i < hi; ++i) {
-        begin_[i] = static_cast<std::uint32_t>(list.size());
+        begin_[i] = static_cast<std::uint32_t>(used);
         if (any_passive && passive[i]) {
           count_[i] = 0;
           continue;
@@ -294,7 +298,8 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
           last_cell = c;
           nranges = dense ? DenseRanges(c, ranges, rows) : NeighborRanges(c, ranges);
           nsettled = settled ? settled->DenseRanges(c, settled_ranges, settled_rows) : 0;
-          std::size_t total = 0, longest = 0;
+          std::size_t longest = 0;
+          total = 0;
           for (int r = 0; r < nranges; ++r) {
             total += ranges[r][1] - ranges[r][0];
             longest = std::max<std::size_t>(longest, ranges[r][1] - ranges[r][0]);
@@ -303,21 +308,28 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
             total += settled_ranges[r][1] - settled_ranges[r][0];
             longest = std::max<std::size_t>(longest, settled_ranges[r][1] - settled_ranges[r][0]);
           }
-          if (scratch.size() < total + 8) scratch.resize(total + 8);
           if (d2.size() < longest) d2.resize(longest);
         }
+        if (capacity < used + total + 8) {
+          const std::size_t grown = std::max(2 * capacity, used + total + 8);
+          auto bigger = std::make_unique_for_overwrite<std::uint32_t[]>(grown);
+          std::copy(list.get(), list.get() + used, bigger.get());
+          list = std::move(bigger);
+          capacity = grown;
+        }
+        std::uint32_t* const out = list.get() + used;
         const Eigen::Vector3f xi = x[i].cast<float>();
         std::uint32_t cnt = 0;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
         if (avx2) {
           for (int r = 0; r < nranges; ++r) {
             cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],
-                                   xi, h2, static_cast<std::uint32_t>(i), scratch.data() + cnt);
+                                   xi, h2, static_cast<std::uint32_t>(i), out + cnt);
           }
           for (int r = 0; r < nsettled; ++r) {
             cnt += FilterRangeAvx2(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
                                    settled->order_.data(), settled_ranges[r][0], settled_ranges[r][1], xi, h2,
-                                   static_cast<std::uint32_t>(i), scratch.data() + cnt);
+                                   static_cast<std::uint32_t>(i), out + cnt);
           }
         }
 #endif
@@ -325,18 +337,18 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
           cnt += any_periodic_
                      ? FilterRange<true>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
                                          ranges[r][1], xi, h2, static_cast<std::uint32_t>(i), periodic_.data(), length,
-                                         d2.data(), scratch.data() + cnt)
+                                         d2.data(), out + cnt)
                      : FilterRange<false>(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0],
                                           ranges[r][1], xi, h2, static_cast<std::uint32_t>(i), periodic_.data(), length,
-                                          d2.data(), scratch.data() + cnt);
+                                          d2.data(), out + cnt);
         }
         for (int r = 0; r < nsettled && !avx2; ++r) {  // (no periodic axis where scab is kept)
           cnt += FilterRange<false>(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
                                     settled->order_.data(), settled_ranges[r][0], settled_ranges[r][1], xi, h2,
                                     static_cast<std::uint32_t>(i), periodic_.data(), length, d2.data(),
-                                    scratch.data() + cnt);
+                                    out + cnt);
         }
-        list.insert(list.end(), scratch.begin(), scratch.begin() + cnt);
+        used += cnt;
         if (cnt > std::numeric_limits<std::uint16_t>::max()) {
           throw InputError("particle " + std::to_string(i) + " has " + std::to_string(cnt) +
                            " neighbours: the fluid is compressed beyond recovery");
@@ -344,8 +356,8 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
         count_[i] = static_cast<std::uint16_t>(cnt);
       }
       // Copy into the block's own storage, which then grows only to what it needs.
-      if (narrow_) blocks16_[b].assign(list.begin(), list.end());
-      else blocks32_[b].assign(list.begin(), list.end());
+      if (narrow_) blocks16_[b].assign(list.get(), list.get() + used);
+      else blocks32_[b].assign(list.get(), list.get() + used);
     }
   });
 }
