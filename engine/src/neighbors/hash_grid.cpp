@@ -176,50 +176,55 @@ struct LeftPack {
 };
 constexpr LeftPack kLeftPack;
 
-// FilterRange on open axes with AVX2, eight candidates at a time: the distances' mask selects a
-// permutation that packs the accepted indices to the left, stored whole (`out` has 8 of slack).
-__attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangeAvx2(
+// The lanes of one particle's filter: its position, h², its index.
+struct FilterLanes {
+  __m256 px, py, pz, radius2;
+  __m256i me;
+};
+
+// Eight candidates of FilterRangesAvx2 (`live` marks those there are): the distances' mask
+// selects a permutation that packs the accepted indices to the left, stored whole at out + cnt.
+__attribute__((target("avx2,popcnt"))) inline void FilterEight(const FilterLanes& p, __m256 x, __m256 y, __m256 z,
+                                                               __m256i idx, __m256 live, std::uint32_t* out,
+                                                               std::uint32_t& cnt) {
+  const __m256 dx = _mm256_sub_ps(p.px, x), dy = _mm256_sub_ps(p.py, y), dz = _mm256_sub_ps(p.pz, z);
+  const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+  const __m256 near = _mm256_and_ps(_mm256_cmp_ps(d2, p.radius2, _CMP_LT_OQ), live);
+  const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, p.me), _mm256_set1_epi32(-1)));
+  const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
+  const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
+  cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
+}
+
+// FilterRange on open axes with AVX2 over each of a particle's candidate ranges, eight
+// candidates at a time (`out` has 8 of slack). One call takes all the ranges: the particle's
+// lanes are set up once.
+__attribute__((target("avx2,popcnt"))) std::uint32_t FilterRangesAvx2(
     const float* __restrict sx, const float* __restrict sy, const float* __restrict sz,
-    const std::uint32_t* __restrict order, std::uint32_t lo, std::uint32_t hi, const Eigen::Vector3f& xi,
-    float h2, std::uint32_t self, std::uint32_t* __restrict out) {
-  const std::size_t m = hi - lo;
-  sx += lo;
-  sy += lo;
-  sz += lo;
-  order += lo;
-  const __m256i me = _mm256_set1_epi32(static_cast<int>(self));
-  const __m256 px = _mm256_set1_ps(xi.x()), py = _mm256_set1_ps(xi.y()), pz = _mm256_set1_ps(xi.z());
-  const __m256 radius2 = _mm256_set1_ps(h2);
+    const std::uint32_t* __restrict order, const std::array<std::uint32_t, 2>* ranges, int nranges,
+    const Eigen::Vector3f& xi, float h2, std::uint32_t self, std::uint32_t* __restrict out) {
+  const FilterLanes p{_mm256_set1_ps(xi.x()), _mm256_set1_ps(xi.y()), _mm256_set1_ps(xi.z()), _mm256_set1_ps(h2),
+                      _mm256_set1_epi32(static_cast<int>(self))};
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
   std::uint32_t cnt = 0;
-  std::size_t k = 0;
-  for (; k + 8 <= m; k += 8) {
-    const __m256 dx = _mm256_sub_ps(px, _mm256_loadu_ps(sx + k));
-    const __m256 dy = _mm256_sub_ps(py, _mm256_loadu_ps(sy + k));
-    const __m256 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(sz + k));
-    const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
-    const __m256i idx = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(order + k));
-    const __m256 near = _mm256_cmp_ps(d2, radius2, _CMP_LT_OQ);
-    const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, me), _mm256_set1_epi32(-1)));
-    const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
-    const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
-    cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
-  }
-  if (k < m) {
-    // The last one to seven candidates, the lanes past them masked off (their loads too).
-    const __m256i lanes = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m - k)),
-                                             _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
-    const __m256 dx = _mm256_sub_ps(px, _mm256_maskload_ps(sx + k, lanes));
-    const __m256 dy = _mm256_sub_ps(py, _mm256_maskload_ps(sy + k, lanes));
-    const __m256 dz = _mm256_sub_ps(pz, _mm256_maskload_ps(sz + k, lanes));
-    const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
-    const __m256i idx = _mm256_maskload_epi32(reinterpret_cast<const int*>(order + k), lanes);
-    const __m256 near = _mm256_and_ps(_mm256_cmp_ps(d2, radius2, _CMP_LT_OQ), _mm256_castsi256_ps(lanes));
-    const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, me), _mm256_set1_epi32(-1)));
-    const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
-    const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
-    cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
+  const __m256 all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+  for (int r = 0; r < nranges; ++r) {
+    const std::size_t lo = ranges[r][0], m = ranges[r][1] - lo;
+    const float *x = sx + lo, *y = sy + lo, *z = sz + lo;
+    const std::uint32_t* const o = order + lo;
+    std::size_t k = 0;
+    for (; k + 8 <= m; k += 8) {
+      FilterEight(p, _mm256_loadu_ps(x + k), _mm256_loadu_ps(y + k), _mm256_loadu_ps(z + k),
+                  _mm256_loadu_si256(reinterpret_cast<const __m256i*>(o + k)), all, out, cnt);
+    }
+    if (k < m) {
+      // The last one to seven candidates, the lanes past them masked off (their loads too).
+      const __m256i lanes = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m - k)), lane);
+      FilterEight(p, _mm256_maskload_ps(x + k, lanes), _mm256_maskload_ps(y + k, lanes),
+                  _mm256_maskload_ps(z + k, lanes), _mm256_maskload_epi32(reinterpret_cast<const int*>(o + k), lanes),
+                  _mm256_castsi256_ps(lanes), out, cnt);
+    }
   }
   return cnt;
 }
@@ -322,14 +327,12 @@ void HashGrid::FillLists(const std::vector<Eigen::Vector3d>& x, const std::vecto
         std::uint32_t cnt = 0;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
         if (avx2) {
-          for (int r = 0; r < nranges; ++r) {
-            cnt += FilterRangeAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges[r][0], ranges[r][1],
-                                   xi, h2, static_cast<std::uint32_t>(i), out + cnt);
-          }
-          for (int r = 0; r < nsettled; ++r) {
-            cnt += FilterRangeAvx2(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
-                                   settled->order_.data(), settled_ranges[r][0], settled_ranges[r][1], xi, h2,
-                                   static_cast<std::uint32_t>(i), out + cnt);
+          cnt = FilterRangesAvx2(sx_.data(), sy_.data(), sz_.data(), order_.data(), ranges.data(), nranges, xi, h2,
+                                 static_cast<std::uint32_t>(i), out);
+          if (nsettled > 0) {
+            cnt += FilterRangesAvx2(settled->sx_.data(), settled->sy_.data(), settled->sz_.data(),
+                                    settled->order_.data(), settled_ranges.data(), nsettled, xi, h2,
+                                    static_cast<std::uint32_t>(i), out + cnt);
           }
         }
 #endif
