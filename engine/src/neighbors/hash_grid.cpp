@@ -3,6 +3,7 @@
 #include "neighbors/hash_grid.h"
 
 #include "core/cpu.h"
+#include "core/left_pack.h"
 #include "core/parallel.h"
 
 #include <bleedsim/errors.h>
@@ -162,19 +163,6 @@ std::uint32_t FilterRange(const float* __restrict sx, const float* __restrict sy
 }
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-// For each 8-bit mask, the set lanes first: the permutation that packs them to the left.
-struct LeftPack {
-  std::array<std::array<std::int32_t, 8>, 256> lanes{};
-  constexpr LeftPack() {
-    for (int m = 0; m < 256; ++m) {
-      int k = 0;
-      for (int b = 0; b < 8; ++b) {
-        if (m & (1 << b)) lanes[m][k++] = b;
-      }
-    }
-  }
-};
-constexpr LeftPack kLeftPack;
 
 // The lanes of one particle's filter: its position, h², its index.
 struct FilterLanes {

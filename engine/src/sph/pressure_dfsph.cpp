@@ -12,6 +12,7 @@
 #include "sph/stages.h"
 
 #include "core/cpu.h"
+#include "core/left_pack.h"
 #include "core/parallel.h"
 #include "sph/pair_lanes.h"
 
@@ -48,7 +49,7 @@ struct FactorSums {
 // written from out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen
 // neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
-__attribute__((target("avx2,fma"))) std::size_t FactorPairsAvx2(
+__attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
     const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
     std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
@@ -101,25 +102,38 @@ __attribute__((target("avx2,fma"))) std::size_t FactorPairsAvx2(
       for (int a = 0; a < 3; ++a) StoreLive(out_delta[a], at, m, r[a]);
     }
     __m128 rows[8];
-    TransposeRows4(g0, g1, g2, rows);
     if constexpr (kAnyFrozen) {
-      _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
       // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
       const __m256 frozen = _mm256_cmp_ps(_mm256_i32gather_ps(timer, idx, 4), vthreshold, _CMP_GE_OQ);
       fgx = _mm256_add_ps(fgx, _mm256_and_ps(frozen, g0));
       fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
       fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
-      const int frozen_bits = _mm256_movemask_ps(frozen);
-      for (std::size_t l = 0; l < count; ++l) {
-        out_j[out_count] = jj[l];
-        _mm_storeu_ps(out_g[out_count].data(), rows[l]);
-        out_count += (frozen_bits >> l & 1) ^ 1;
+      const auto keep = static_cast<unsigned>(~_mm256_movemask_ps(frozen)) & ((1u << count) - 1u);
+      if (out_count + 8 <= m) {
+        // One permutation packs the kept lanes' indices and gradients; the eight whole stores
+        // stay within the particle's pairs, and the next eight's overwrite what is past the kept.
+        const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[keep].data()));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), _mm256_permutevar8x32_epi32(idx, perm));
+        TransposeRows4(_mm256_permutevar8x32_ps(g0, perm), _mm256_permutevar8x32_ps(g1, perm),
+                       _mm256_permutevar8x32_ps(g2, perm), rows);
+        for (int l = 0; l < 8; ++l) _mm_storeu_ps(out_g[out_count + l].data(), rows[l]);
+        out_count += static_cast<std::size_t>(__builtin_popcount(keep));
+      } else {
+        _mm256_store_si256(reinterpret_cast<__m256i*>(jj), idx);
+        TransposeRows4(g0, g1, g2, rows);
+        for (std::size_t l = 0; l < count; ++l) {
+          out_j[out_count] = jj[l];
+          _mm_storeu_ps(out_g[out_count].data(), rows[l]);
+          out_count += keep >> l & 1;
+        }
       }
     } else if (count == 8) {
+      TransposeRows4(g0, g1, g2, rows);
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + at), idx);
       for (int l = 0; l < 8; ++l) _mm_storeu_ps(out_g[at + l].data(), rows[l]);
       out_count = at + 8;
     } else {
+      TransposeRows4(g0, g1, g2, rows);
       for (std::size_t l = 0; l < count; ++l) {
         out_j[out_count] = j[c + l];
         _mm_storeu_ps(out_g[out_count++].data(), rows[l]);
