@@ -13,8 +13,9 @@ namespace bleedsim::detail {
 /// @brief Σ_j (m/max(ρ_j, ρ_min))(h² − r²)² r over a particle's m pairs eight at a time, from the
 /// pairs' offsets by axis (`delta`, from its first pair), the last eight masked.
 template <class Index>
-__attribute__((target("avx2,fma"))) Eigen::Vector3f ColorSumAvx2(const Index* j, std::size_t m, const float* const* delta,
-                                                             const float* rho, float h2, float mass, float rho_min) {
+__attribute__((target("avx2,fma"))) Eigen::Vector3f ColorSumAvx2(const Index* j, std::size_t m,
+                                                                 const float* const* delta, const float* rho,
+                                                                 float h2, float mass, float rho_min) {
   const __m256 zero = _mm256_setzero_ps(), vh2 = _mm256_set1_ps(h2), vmass = _mm256_set1_ps(mass);
   const __m256 vrho_min = _mm256_set1_ps(rho_min);
   __m256 sum[3] = {zero, zero, zero};

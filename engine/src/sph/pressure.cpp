@@ -35,9 +35,9 @@ struct ForceInputs {
 // given, as the portable loop writes them. Adds Σ f_ij r_ij to sum (the force is −sum).
 template <class Index>
 __attribute__((target("avx2,fma"))) void ForcePairsAvx2(const Index* j, std::size_t m, const ForceInputs& in,
-                                                    const Eigen::Vector3d& xi, const Eigen::Vector4f& vi,
-                                                    float pi_rho2, float rho_i, float* len_out,
-                                                    float* const* delta_out, Eigen::Vector3d& sum) {
+                                                        const Eigen::Vector3d& xi, const Eigen::Vector4f& vi,
+                                                        float pi_rho2, float rho_i, float* len_out,
+                                                        float* const* delta_out, Eigen::Vector3d& sum) {
   const __m256 zero = _mm256_setzero_ps(), all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vh = _mm256_set1_ps(in.h), vav = _mm256_set1_ps(in.av), veps2 = _mm256_set1_ps(in.eps2);
   const __m256 vscale = _mm256_set1_ps(in.scale), vpi = _mm256_set1_ps(pi_rho2);

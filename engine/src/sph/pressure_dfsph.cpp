@@ -166,8 +166,8 @@ __attribute__((target("avx2"))) inline __m256 Rows2(const Eigen::Vector4f* rows,
 
 // Σ_k (v_i − v_j)·g_k over the pairs k0 … k1 − 1.
 __attribute__((target("avx2,fma"))) float RateSumAvx2(const Eigen::Vector4f* vf, const std::uint32_t* j,
-                                                  const Eigen::Vector4f* g, std::size_t k0, std::size_t k1,
-                                                  const Eigen::Vector4f& vi) {
+                                                      const Eigen::Vector4f* g, std::size_t k0, std::size_t k1,
+                                                      const Eigen::Vector4f& vi) {
   const __m128 vi4 = _mm_loadu_ps(vi.data());
   const __m256 vi8 = _mm256_set_m128(vi4, vi4);
   __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
@@ -198,7 +198,7 @@ __attribute__((target("avx2"))) inline __m256 Factors2(__m256 ki8, const float* 
 
 // Σ_k (K_i + K_j) g_k over the pairs k0 … k1 − 1, four floats (the fourth 0).
 __attribute__((target("avx2,fma"))) void PushSumAvx2(const float* kf, const std::uint32_t* j, const Eigen::Vector4f* g,
-                                                 std::size_t k0, std::size_t k1, float ki, float* out) {
+                                                     std::size_t k0, std::size_t k1, float ki, float* out) {
   const __m256 ki8 = _mm256_set1_ps(ki);
   __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
   std::size_t k = k0;

@@ -44,8 +44,8 @@ struct TensionInputs {
 // two branches blended, a frozen neighbour's curvature term masked off.
 template <class Index>
 __attribute__((target("avx2,fma"))) Eigen::Vector3f TensionPairsAvx2(const Index* j, std::size_t m, const float* len,
-                                                                  const float* const* delta, const TensionInputs& in,
-                                                                  float rho_i, const Eigen::Vector3f& ni) {
+                                                                     const float* const* delta, const TensionInputs& in,
+                                                                     float rho_i, const Eigen::Vector3f& ni) {
   const __m256 zero = _mm256_setzero_ps();
   const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vh = _mm256_set1_ps(in.h), vc = _mm256_set1_ps(in.c), vh6 = _mm256_set1_ps(in.h6);

@@ -25,9 +25,9 @@ namespace {
 // velocity and weight are the rows of ViscosityUeda's velocity_ and weight_.
 template <class Index>
 __attribute__((target("avx2,fma"))) Eigen::Vector3f LaplacianPairsAvx2(const Index* j, std::size_t m, const float* len,
-                                                                   const float* velocity, const float* weight,
-                                                                   const Eigen::Vector4f& vi, float mu_i, float h,
-                                                                   float lap) {
+                                                                       const float* velocity, const float* weight,
+                                                                       const Eigen::Vector4f& vi, float mu_i, float h,
+                                                                       float lap) {
   const __m256 zero = _mm256_setzero_ps(), vh = _mm256_set1_ps(h), vlap = _mm256_set1_ps(lap);
   const __m256 vmu = _mm256_set1_ps(mu_i), half = _mm256_set1_ps(0.5f);
   const __m256 vi_a[3] = {_mm256_set1_ps(vi.x()), _mm256_set1_ps(vi.y()), _mm256_set1_ps(vi.z())};
