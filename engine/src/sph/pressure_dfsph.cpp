@@ -45,9 +45,8 @@ struct FactorSums {
 // eight masked to the pairs there are or, without scab, taken as the list's last eight. The
 // offsets are taken in double and rounded, as in the scalar loop, and written with the lengths
 // where out_delta is given; the kernel sums are in float lanes (the scalar loop sums the
-// density's in double). The pairs with moving neighbours are
-// written from out_j/out_g[out_count] on, which it advances; with kAnyFrozen, a frozen
-// neighbour's gradient goes to acc.still instead.
+// density's in double). The pairs with moving neighbours are written from out_j/out_g[out_count]
+// on, which it advances; with kAnyFrozen, a frozen neighbour's gradient goes to acc.still instead.
 template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
