@@ -138,6 +138,9 @@ class ViscosityWeiler2018 final : public Stage {
   /// and the iterations' a pair a register (where the CPU has it; on by default). Tests compare
   /// them with the portable loops.
   void SetVectorKernels(bool on) { vector_kernels_ = on; }
+  /// @brief A 3×3 block of the iterations with a zero fourth row, so that its products are rows
+  /// of four doubles, as the unknowns are.
+  using Block = Eigen::Matrix<double, 4, 3>;
 
  private:
   double PairCoefficient(const SimState& s, std::size_t i, std::uint32_t j, const Eigen::Vector3d& r) const;
@@ -147,15 +150,15 @@ class ViscosityWeiler2018 final : public Stage {
   double tolerance_;
   int max_iterations_;
   double correction_;  // makes the sum exact on a rest lattice (see the constructor)
-  std::vector<Eigen::Matrix3d> diagonal_;   // I + dt·(walls' friction + frozen neighbours' blocks)
+  std::vector<Block> diagonal_;             // I + dt·(walls' friction + frozen neighbours' blocks)
   std::vector<std::size_t> end_;            // per unknown, the end of its moving neighbours' pairs
   std::vector<Eigen::Vector3d> wall_pull_;
-  std::vector<Eigen::Matrix3f> precond_;
-  std::vector<Eigen::Vector3d> b_, x_, r_, z_, p_, q_;
+  std::vector<Block> precond_;
+  std::vector<Eigen::Vector3d> b_;
+  std::vector<Eigen::Vector4d> x_, r_, z_, p_, q_;  // the unknowns' rows, the fourth double 0
   std::vector<std::uint32_t> slot_;         // per particle, its unknown (frozen: none)
   std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij (and one of slack: see Solve)
-  std::vector<double> padded_;              // the vector the iterations apply to, four a row
   std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown
   bool vector_kernels_ = true;
 };

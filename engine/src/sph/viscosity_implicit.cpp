@@ -23,6 +23,7 @@ namespace {
 
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
+using Eigen::Vector4d;
 
 constexpr double kExplicitStiffness = 0.01;
 
@@ -107,9 +108,10 @@ __attribute__((target("avx2"))) inline __m256d ApplyTermAvx2(const Eigen::Vector
 }
 
 // The iterations' pair sum Σ e(e·(x_i − x_j)) over `count` pairs, a pair a register, from the
-// vector padded four doubles a row; the even and the odd pairs in two sums.
-__attribute__((target("avx2"))) Vector3d ApplyPairsAvx2(const Eigen::Vector3f* e, const std::uint32_t* j,
-                                                        std::size_t count, const double* padded, std::size_t self) {
+// vector's rows of four doubles; the even and the odd pairs in two sums.
+__attribute__((target("avx2"))) Vector4d ApplyPairsAvx2(const Eigen::Vector3f* e, const std::uint32_t* j,
+                                                        std::size_t count, const Vector4d* x, std::size_t self) {
+  const double* padded = x[0].data();
   const __m256d xi = _mm256_loadu_pd(padded + 4 * self);
   __m256d even = _mm256_setzero_pd(), odd = _mm256_setzero_pd();
   std::size_t k = 0;
@@ -118,9 +120,9 @@ __attribute__((target("avx2"))) Vector3d ApplyPairsAvx2(const Eigen::Vector3f* e
     odd = _mm256_add_pd(odd, ApplyTermAvx2(e[k + 1], xi, padded + 4 * std::size_t{j[k + 1]}));
   }
   if (k < count) even = _mm256_add_pd(even, ApplyTermAvx2(e[k], xi, padded + 4 * std::size_t{j[k]}));
-  alignas(32) double out[4];
-  _mm256_store_pd(out, _mm256_add_pd(even, odd));
-  return {out[0], out[1], out[2]};
+  Vector4d out;
+  _mm256_storeu_pd(out.data(), _mm256_add_pd(even, odd));
+  return out;
 }
 #endif
 
@@ -296,41 +298,31 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
       return out;
     };
     const Matrix3d diagonal = Matrix3d::Identity() * (1.0 + dt * wall) + matrix(frozen_sum);
-    diagonal_[a] = diagonal;
-    precond_[a] = (matrix(moving_sum) + diagonal).inverse().cast<float>();
+    diagonal_[a].setZero();
+    diagonal_[a].topRows<3>() = diagonal;
+    precond_[a].setZero();
+    precond_[a].topRows<3>() = (matrix(moving_sum) + diagonal).inverse();
   });
-  // With AVX2 the iterations read the vector they apply to from a copy padded to four doubles a
-  // row, which the passes that write it fill.
-  bool vector_apply = false;
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
-  vector_apply = vector_kernels_ && CpuHasAvx2();
+  const bool vector_apply = vector_kernels_ && CpuHasAvx2();
 #endif
-  padded_.resize(vector_apply ? 4 * m : 0);
-  auto pad = [&](std::size_t a, const Vector3d& v) {
-    if (!vector_apply) return;
-    double* row = padded_.data() + 4 * a;
-    row[0] = v.x();
-    row[1] = v.y();
-    row[2] = v.z();
-    row[3] = 0.0;
-  };
-  // y = (I + dt·L) x on the unknowns, and x·y with it (x padded where the vector loop reads it).
-  auto apply = [&](const std::vector<Vector3d>& x, std::vector<Vector3d>& y) {
+  // y = (I + dt·L) x on the unknowns, and x·y with it.
+  auto apply = [&](const std::vector<Vector4d>& x, std::vector<Vector4d>& y) {
     return ParallelReduce(
         "viscosity_apply", m, 0.0,
         [&](std::size_t a) {
-          Vector3d sum = diagonal_[a] * x[a];
+          Vector4d sum = diagonal_[a] * x[a].head<3>();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector_apply) {
             sum += ApplyPairsAvx2(pair_.data() + offset_[a], pair_j_.data() + offset_[a], end_[a] - offset_[a],
-                                  padded_.data(), a);
+                                  x.data(), a);
             y[a] = sum;
             return x[a].dot(sum);
           }
 #endif
           for (std::size_t k = offset_[a]; k < end_[a]; ++k) {
             const Vector3d e = pair_[k].cast<double>();
-            sum += e * e.dot(x[a] - x[pair_j_[k]]);
+            sum.head<3>() += e * e.dot((x[a] - x[pair_j_[k]]).head<3>());
           }
           y[a] = sum;
           return x[a].dot(sum);
@@ -350,8 +342,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     b_[a] = ps.v[s.MovingAt(a)] + dt * wall_pull_[a];
     // With the last step's viscous acceleration, which varies little from step to step (a
     // third fewer iterations in the default scene than from v* alone).
-    x_[a] = b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>();
-    pad(a, x_[a]);
+    x_[a] << b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>(), 0.0;
   });
   apply(x_, q_);
   struct Dots {
@@ -361,10 +352,9 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   Dots d = ParallelReduce(
       "viscosity_residual", m, Dots{},
       [&](std::size_t a) {
-        r_[a] = b_[a] - q_[a];
-        z_[a] = precond_[a].cast<double>() * r_[a];
+        r_[a] << b_[a] - q_[a].head<3>(), 0.0;
+        z_[a] = precond_[a] * r_[a].head<3>();
         p_[a] = z_[a];
-        pad(a, p_[a]);
         return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), b_[a].squaredNorm()};
       },
       add);
@@ -379,7 +369,7 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         [&](std::size_t a) {
           x_[a] += alpha * p_[a];
           r_[a] -= alpha * q_[a];
-          z_[a] = precond_[a].cast<double>() * r_[a];
+          z_[a] = precond_[a] * r_[a].head<3>();
           return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), 0.0};
         },
         add);
@@ -387,14 +377,13 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     rz = d.rz;
     ParallelFor("viscosity_direction", m, [&](std::size_t a) {
       p_[a] = z_[a] + beta * p_[a];
-      pad(a, p_[a]);
     });
     residual = std::sqrt(d.rr);
     ++iterations;
   }
   ParallelFor("viscosity_result", m, [&](std::size_t a) {
-    ps.viscous_a[s.MovingAt(a)] = ((x_[a] - b_[a]) / dt).cast<float>();
-    ps.v[s.MovingAt(a)] = x_[a];
+    ps.viscous_a[s.MovingAt(a)] = ((x_[a].head<3>() - b_[a]) / dt).cast<float>();
+    ps.v[s.MovingAt(a)] = x_[a].head<3>();
   });
   s.viscosity_iterations = std::max(s.viscosity_iterations, iterations);
   s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
