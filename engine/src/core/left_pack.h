@@ -5,6 +5,10 @@
 #include <array>
 #include <cstdint>
 
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+#include <immintrin.h>
+#endif
+
 namespace bleedsim::detail {
 
 struct LeftPack {
@@ -19,5 +23,13 @@ struct LeftPack {
   }
 };
 inline constexpr LeftPack kLeftPack;
+
+#ifdef BLEEDSIM_HAVE_AVX2_LOOPS
+/// @brief The permutation for `mask` in a register, for _mm256_permutevar8x32_epi32/_ps: lane k of
+/// the result is the k-th set lane of the input.
+__attribute__((target("avx2"))) inline __m256i LeftPackLanes(unsigned mask) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
+}
+#endif
 
 }  // namespace bleedsim::detail

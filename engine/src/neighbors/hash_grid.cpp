@@ -180,7 +180,7 @@ __attribute__((target("avx2,popcnt"))) inline void FilterEight(const FilterLanes
   const __m256 near = _mm256_and_ps(_mm256_cmp_ps(d2, p.radius2, _CMP_LT_OQ), live);
   const __m256 other = _mm256_castsi256_ps(_mm256_xor_si256(_mm256_cmpeq_epi32(idx, p.me), _mm256_set1_epi32(-1)));
   const auto mask = static_cast<unsigned>(_mm256_movemask_ps(_mm256_and_ps(near, other)));
-  const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[mask].data()));
+  const __m256i perm = LeftPackLanes(mask);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + cnt), _mm256_permutevar8x32_epi32(idx, perm));
   cnt += static_cast<std::uint32_t>(__builtin_popcount(mask));
 }

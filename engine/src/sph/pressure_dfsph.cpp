@@ -111,7 +111,7 @@ __attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
       if (out_count + 8 <= m) {
         // One permutation packs the kept lanes' indices and gradients; the eight whole stores
         // stay within the particle's pairs, and the next eight's overwrite what is past the kept.
-        const __m256i perm = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLeftPack.lanes[keep].data()));
+        const __m256i perm = LeftPackLanes(keep);
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_j + out_count), _mm256_permutevar8x32_epi32(idx, perm));
         TransposeRows4(_mm256_permutevar8x32_ps(g0, perm), _mm256_permutevar8x32_ps(g1, perm),
                        _mm256_permutevar8x32_ps(g2, perm), rows);
