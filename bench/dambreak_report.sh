@@ -4,7 +4,11 @@
 # draws the median wall times beside SPlisHSPlasH 2.16's and the targets
 # (docs/images/dambreak_vs_splishsplash.png).
 #   bench/dambreak_report.sh [RUNS] [BLEEDSIM]
-# RUNS defaults to 3, BLEEDSIM to build/client_cli/bleedsim. About 2.5 minutes a run here.
+# RUNS defaults to 3 (0: only redraw the plot from the CSV there is), BLEEDSIM to
+# build/client_cli/bleedsim. About 3 minutes a run here.
+# The runs at max_dt 0.005 take SPlisHSPlasH's own step rule for this scene (its
+# data/Scenes/DamBreakModel.json: cflFactor 1, i.e. dt = 0.4·d/v_max as bleedsim's time.cfl 0.4 on
+# the spacing, and steps of at most 5 ms); the others bleedsim's default max_dt of 2 ms.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 runs="${1:-3}"
@@ -12,7 +16,9 @@ bleedsim="${2:-${root}/build/client_cli/bleedsim}"
 data="${root}/docs/data"
 mkdir -p "${data}" "${root}/docs/images"
 csv="${data}/dambreak.csv"
-echo "case,solver,max_dt,run,particles,steps,wall_s,dt_mean,density_error_mean,density_error_max" >"${csv}"
+if ((runs > 0)); then
+  echo "case,solver,max_dt,run,particles,steps,wall_s,dt_mean,density_error_mean,density_error_max" >"${csv}"
+fi
 
 # case label, bench case, max_dt (empty: the scene's default), then --set overrides.
 configs=(
@@ -20,6 +26,7 @@ configs=(
   "coarse|dambreak|dfsph||fluid.pressure=\"dfsph\""
   "coarse|dambreak|dfsph|0.005|fluid.pressure=\"dfsph\" time.max_dt=0.005"
   "fine|dambreak_fine|dfsph||fluid.pressure=\"dfsph\""
+  "fine|dambreak_fine|dfsph|0.005|fluid.pressure=\"dfsph\" time.max_dt=0.005"
 )
 for ((run = 1; run <= runs; ++run)); do
   for cfg in "${configs[@]}"; do
@@ -51,7 +58,9 @@ for r in rows:
     groups.setdefault((r["case"], r["solver"], r["max_dt"]), []).append(float(r["wall_s"]))
 for (case, solver, max_dt), walls in groups.items():
     ref, target = reference[(case, solver)]
-    name = {"coarse": "r 0.025 m", "fine": "r 0.0125 m"}[case] + f" {solver} (max_dt {max_dt})"
+    rule = " (its rule)" if max_dt == "0.005" else ""
+    steps = "" if solver == "tait" else f", dt ≤ {float(max_dt) * 1e3:g} ms{rule}"  # (tait: the sound's CFL)
+    name = {"coarse": "r 0.025", "fine": "r 0.0125"}[case] + f" {solver}{steps}"
     print(f'"{name}" {statistics.median(walls):.3f} {ref} {target}')
 PY
 gnuplot <<GNUPLOT
@@ -65,8 +74,9 @@ set yrange [1:*]
 set grid ytics
 set key top left
 set ylabel 'wall time for 2 s simulated (s), 2 threads'
-set title 'Dam break: bleedsim (median of ${runs} runs) beside SPlisHSPlasH 2.16 and the target'
-set xtics rotate by -15
+set title 'Dam break: bleedsim (medians of the runs in data/dambreak.csv) beside SPlisHSPlasH 2.16 and the target'
+set xtics rotate by -20
+set bmargin 7
 plot '${medians}' using 2:xtic(1) title 'bleedsim', '' using 3 title 'SPlisHSPlasH 2.16', '' using 4 title 'target (1.5x faster)'
 GNUPLOT
 cat "${medians}"
