@@ -275,6 +275,34 @@ TEST(ViscosityWeiler2018, VectorPairLoopsMatchThePortableLoops) {
   }
 }
 
+TEST(ViscosityWeiler2018, SoftPairsTakenForwardKeepTheBackwardSolvesVelocities) {
+  // Half the block soft (5 Pa·s, within the explicit limit at this step: 12.5), half stiff
+  // (100 Pa·s), in slabs along x: the split solve against the whole backward solve.
+  Block split, whole;
+  for (Block* b : {&split, &whole}) {
+    for (std::size_t i = 0; i < b->s.ps.Size(); ++i) b->s.ps.mu[i] = b->s.ps.x[i].x() < 0.3 ? 5.0f : 100.0f;
+    PressureDfsph(0.0005, 0.0005, 100).Run(b->s);
+  }
+  const std::vector<Eigen::Vector3d> before = whole.s.ps.v;
+  ViscosityWeiler2018 a(split.s.kernels, 0.05, 1e-10, 500), b(whole.s.kernels, 0.05, 1e-10, 500);
+  b.SetForwardSplit(false);
+  a.Solve(split.s, 0.002);
+  b.Solve(whole.s, 0.002);
+  // In each half: how much the whole solve changes the velocities, and how far the split's are.
+  double change[2] = {0, 0}, err[2] = {0, 0};
+  for (std::size_t i = 0; i < whole.s.ps.Size(); ++i) {
+    const int stiff = whole.s.ps.mu[i] > 50.0f;
+    change[stiff] = std::max(change[stiff], (whole.s.ps.v[i] - before[i]).norm());
+    err[stiff] = std::max(err[stiff], (split.s.ps.v[i] - whole.s.ps.v[i]).norm());
+  }
+  // The soft half's own viscosity changes its velocities by much (dropping its pairs would be
+  // all of that), and forward they come within a tenth of backward; the stiff half alike.
+  EXPECT_GT(change[0], 0.2);
+  EXPECT_GT(change[1], 0.5);
+  EXPECT_LT(err[0], 0.1 * change[0]);
+  EXPECT_LT(err[1], 0.1 * change[1]);
+}
+
 TEST(Integrate, VectorCflPassTakesThePortablePassStep) {
   // Random motion (the moving pairs close fastest), and one particle in scab moving at its first
   // listed neighbour (a frozen pair sets the step; the eight-lane pass must not drop it).

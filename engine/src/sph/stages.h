@@ -138,6 +138,9 @@ class ViscosityWeiler2018 final : public Stage {
   /// and the iterations' a pair a register (where the CPU has it; on by default). Tests compare
   /// them with the portable loops.
   void SetVectorKernels(bool on) { vector_kernels_ = on; }
+  /// @brief Whether the pairs of two soft particles (μ within the explicit limit) are taken
+  /// forward, out of the iterations (default true; tests compare with the whole backward solve).
+  void SetForwardSplit(bool on) { forward_split_ = on; }
   /// @brief A 3×3 block of the iterations with a zero fourth row, so that its products are rows
   /// of four doubles, as the unknowns are.
   using Block = Eigen::Matrix<double, 4, 3>;
@@ -153,6 +156,10 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<Block> diagonal_;             // I + dt·(walls' friction + frozen neighbours' blocks)
   std::vector<std::size_t> end_;            // per unknown, the end of its moving neighbours' pairs
   std::vector<Eigen::Vector3d> wall_pull_;
+  // Per unknown: whether its μ is past the explicit limit, and Σ e(e·(v*_i − v*_j)) over its
+  // pairs taken forward (both ends within it), which the right-hand side takes.
+  std::vector<std::uint8_t> stiff_;
+  std::vector<Eigen::Vector3d> forward_;
   std::vector<Block> precond_;
   std::vector<Eigen::Vector3d> b_;
   std::vector<Eigen::Vector4d> x_, r_, z_, p_, q_;  // the unknowns' rows, the fourth double 0
@@ -160,7 +167,10 @@ class ViscosityWeiler2018 final : public Stage {
   std::vector<std::size_t> offset_;         // per unknown, its first pair
   std::vector<Eigen::Vector3f> pair_;       // √(dt·c_ij)·x_ij (and one of slack: see Solve)
   std::vector<std::uint32_t> pair_j_;       // the neighbour's unknown
+  // Per moving particle, its row in the iterations (kNone: solved on its own); per row, the particle.
+  std::vector<std::uint32_t> unknown_, rows_;
   bool vector_kernels_ = true;
+  bool forward_split_ = true;
 };
 
 /// @brief Cohesion and curvature surface tension [Akinci et al. 2013] on MCG03's colour field.

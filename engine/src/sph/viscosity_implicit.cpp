@@ -5,7 +5,10 @@
 // positive semi-definite), solved matrix-free by conjugate gradients with a block-Jacobi
 // preconditioner, warm-started from v* + dt·a, a the viscous acceleration of the last step. Frozen
 // scab is a no-slip solid at rest; the skin and walls are no-slip by the explicit solver's wall
-// table (kViscNoSlip), on the diagonal.
+// table (kViscNoSlip), on the diagonal. Only the stiff part is solved backward: a pair of two
+// moving particles whose μ are both far inside the explicit limit is taken forward on v* first
+// (the split (I + dt·L_stiff)⁻¹(I − dt·L_soft), each factor a contraction), as fresh blood is
+// where nothing is stiff; the iterations then visit the pairs with a stiff end alone.
 #include "sph/stages.h"
 
 #include "core/parallel.h"
@@ -26,6 +29,7 @@ using Eigen::Vector3d;
 using Eigen::Vector4d;
 
 constexpr double kExplicitStiffness = 0.01;
+constexpr std::uint32_t kNone = ~std::uint32_t{0};  // a row outside the iterations
 
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
 // What the preconditioner's pair loop reads of every particle, and its constants.
@@ -206,7 +210,14 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // scab is held at rest, through the diagonal blocks below.
   const std::size_t m = s.MovingCount();
   slot_.resize(n);
-  for (std::size_t a = 0; a < m; ++a) slot_[s.MovingAt(a)] = static_cast<std::uint32_t>(a);
+  stiff_.resize(m);
+  forward_.resize(m);
+  // A particle's pairs are explicit-stable at dt while its μ ≤ mu_soft (the forward step's bound).
+  const double mu_soft = kExplicitStiffness * s.rho0 * s.spacing * s.spacing / dt;
+  for (std::size_t a = 0; a < m; ++a) {
+    slot_[s.MovingAt(a)] = static_cast<std::uint32_t>(a);
+    stiff_[a] = !forward_split_ || ps.mu[s.MovingAt(a)] > mu_soft;
+  }
   // The pairs' dt·c_ij·x_ij (as √(dt·c)·x_ij, so the block is its outer product), stored once
   // per solve: every CG iteration reuses them.
   offset_.resize(m + 1);
@@ -291,6 +302,27 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
       pair_j_[k++] = slot_[j];
       add(moving_sum, c, r);
     }
+    // A soft particle's pairs with soft neighbours go forward, on v*, into forward_; it keeps
+    // those with stiff ones, whose blocks (e·eᵀ = dt·c·x_ij·x_ijᵀ) are its moving sum now.
+    Vector3d forward = Vector3d::Zero();
+    if (!stiff_[a]) {
+      moving_sum.fill(0.0);
+      const Vector3d vi = ps.v[i];
+      std::size_t kept = offset_[a];
+      for (std::size_t t = offset_[a]; t < k; ++t) {
+        const Vector3d e = pair_[t].cast<double>();
+        const std::uint32_t j = pair_j_[t];
+        if (!stiff_[j]) {
+          forward += e * e.dot(vi - ps.v[s.MovingAt(j)]);
+          continue;
+        }
+        add(moving_sum, 1.0, e);
+        pair_[kept] = pair_[t];
+        pair_j_[kept++] = j;
+      }
+      k = kept;
+    }
+    forward_[a] = forward;
     end_[a] = k;
     auto matrix = [](const std::array<double, 6>& sum) {
       Matrix3d out;
@@ -306,26 +338,47 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
   const bool vector_apply = vector_kernels_ && CpuHasAvx2();
 #endif
+  // The iterations' unknowns: the rows left with pairs and those their pairs reach (the pairs
+  // are symmetric, so the two are one set; the second keeps it closed whatever the rounding).
+  // Every other row is its diagonal block alone, solved at once below.
+  unknown_.assign(m, kNone);
+  for (std::size_t a = 0; a < m; ++a) {
+    if (end_[a] == offset_[a]) continue;
+    unknown_[a] = 0;
+    for (std::size_t k = offset_[a]; k < end_[a]; ++k) unknown_[pair_j_[k]] = 0;
+  }
+  rows_.clear();
+  for (std::size_t a = 0; a < m; ++a) {
+    if (unknown_[a] == kNone) continue;
+    unknown_[a] = static_cast<std::uint32_t>(rows_.size());
+    rows_.push_back(static_cast<std::uint32_t>(a));
+  }
+  const std::size_t unknowns = rows_.size();
+  ParallelFor("viscosity_renumber", unknowns, [&](std::size_t u) {
+    const std::size_t a = rows_[u];
+    for (std::size_t k = offset_[a]; k < end_[a]; ++k) pair_j_[k] = unknown_[pair_j_[k]];
+  });
   // y = (I + dt·L) x on the unknowns, and x·y with it.
   auto apply = [&](const std::vector<Vector4d>& x, std::vector<Vector4d>& y) {
     return ParallelReduce(
-        "viscosity_apply", m, 0.0,
-        [&](std::size_t a) {
-          Vector4d sum = diagonal_[a] * x[a].head<3>();
+        "viscosity_apply", unknowns, 0.0,
+        [&](std::size_t u) {
+          const std::size_t a = rows_[u];
+          Vector4d sum = diagonal_[a] * x[u].head<3>();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
           if (vector_apply) {
             sum += ApplyPairsAvx2(pair_.data() + offset_[a], pair_j_.data() + offset_[a], end_[a] - offset_[a],
-                                  x.data(), a);
-            y[a] = sum;
-            return x[a].dot(sum);
+                                  x.data(), u);
+            y[u] = sum;
+            return x[u].dot(sum);
           }
 #endif
           for (std::size_t k = offset_[a]; k < end_[a]; ++k) {
             const Vector3d e = pair_[k].cast<double>();
-            sum.head<3>() += e * e.dot((x[a] - x[pair_j_[k]]).head<3>());
+            sum.head<3>() += e * e.dot((x[u] - x[pair_j_[k]]).head<3>());
           }
-          y[a] = sum;
-          return x[a].dot(sum);
+          y[u] = sum;
+          return x[u].dot(sum);
         },
         [](double u, double w) { return u + w; });
   };
@@ -333,57 +386,70 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   // Backward Euler with moving walls: (I + dt·L + dt·W) v' = v* + dt·W v_wall, by
   // preconditioned conjugate gradients from v* (the velocity without viscosity).
   b_.resize(m);
-  x_.resize(m);
-  r_.resize(m);
-  z_.resize(m);
-  p_.resize(m);
-  q_.resize(m);
-  ParallelFor("viscosity_rhs", m, [&](std::size_t a) {
-    b_[a] = ps.v[s.MovingAt(a)] + dt * wall_pull_[a];
+  x_.resize(unknowns);
+  r_.resize(unknowns);
+  z_.resize(unknowns);
+  p_.resize(unknowns);
+  q_.resize(unknowns);
+  // The residual's bound is on the whole right-hand side, the rows solved at once with it.
+  const double bb = ParallelReduce(
+      "viscosity_rhs", m, 0.0,
+      [&](std::size_t a) {
+        b_[a] = ps.v[s.MovingAt(a)] + dt * wall_pull_[a] - forward_[a];
+        return b_[a].squaredNorm();
+      },
+      [](double u, double w) { return u + w; });
+  ParallelFor("viscosity_start", unknowns, [&](std::size_t u) {
     // With the last step's viscous acceleration, which varies little from step to step (a
     // third fewer iterations in the default scene than from v* alone).
-    x_[a] << b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>(), 0.0;
+    const std::size_t a = rows_[u];
+    x_[u] << b_[a] + dt * ps.viscous_a[s.MovingAt(a)].cast<double>(), 0.0;
   });
   apply(x_, q_);
   struct Dots {
-    double rz = 0, rr = 0, bb = 0;
+    double rz = 0, rr = 0;
   };
-  auto add = [](Dots u, const Dots& w) { return Dots{u.rz + w.rz, u.rr + w.rr, u.bb + w.bb}; };
+  auto add = [](Dots u, const Dots& w) { return Dots{u.rz + w.rz, u.rr + w.rr}; };
   Dots d = ParallelReduce(
-      "viscosity_residual", m, Dots{},
-      [&](std::size_t a) {
-        r_[a] << b_[a] - q_[a].head<3>(), 0.0;
-        z_[a] = precond_[a] * r_[a].head<3>();
-        p_[a] = z_[a];
-        return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), b_[a].squaredNorm()};
+      "viscosity_residual", unknowns, Dots{},
+      [&](std::size_t u) {
+        const std::size_t a = rows_[u];
+        r_[u] << b_[a] - q_[u].head<3>(), 0.0;
+        z_[u] = precond_[a] * r_[u].head<3>();
+        p_[u] = z_[u];
+        return Dots{r_[u].dot(z_[u]), r_[u].squaredNorm()};
       },
       add);
-  const double norm_b = std::sqrt(d.bb);
+  const double norm_b = std::sqrt(bb);
   double rz = d.rz;
   int iterations = 0;
   double residual = std::sqrt(d.rr);
   while (iterations < max_iterations_ && residual > tolerance_ * std::max(norm_b, 1e-30)) {
     const double alpha = rz / apply(p_, q_);
     d = ParallelReduce(
-        "viscosity_update", m, Dots{},
-        [&](std::size_t a) {
-          x_[a] += alpha * p_[a];
-          r_[a] -= alpha * q_[a];
-          z_[a] = precond_[a] * r_[a].head<3>();
-          return Dots{r_[a].dot(z_[a]), r_[a].squaredNorm(), 0.0};
+        "viscosity_update", unknowns, Dots{},
+        [&](std::size_t u) {
+          x_[u] += alpha * p_[u];
+          r_[u] -= alpha * q_[u];
+          z_[u] = precond_[rows_[u]] * r_[u].head<3>();
+          return Dots{r_[u].dot(z_[u]), r_[u].squaredNorm()};
         },
         add);
     const double beta = d.rz / rz;
     rz = d.rz;
-    ParallelFor("viscosity_direction", m, [&](std::size_t a) {
-      p_[a] = z_[a] + beta * p_[a];
+    ParallelFor("viscosity_direction", unknowns, [&](std::size_t u) {
+      p_[u] = z_[u] + beta * p_[u];
     });
     residual = std::sqrt(d.rr);
     ++iterations;
   }
   ParallelFor("viscosity_result", m, [&](std::size_t a) {
-    ps.viscous_a[s.MovingAt(a)] = ((x_[a].head<3>() - b_[a]) / dt).cast<float>();
-    ps.v[s.MovingAt(a)] = x_[a].head<3>();
+    // A row outside the iterations: its diagonal block's solve (the walls' friction and the
+    // frozen neighbours' blocks).
+    const Vector3d v = unknown_[a] == kNone ? Vector3d(diagonal_[a].topRows<3>().inverse() * b_[a])
+                                            : Vector3d(x_[unknown_[a]].head<3>());
+    ps.viscous_a[s.MovingAt(a)] = ((v - b_[a]) / dt).cast<float>();
+    ps.v[s.MovingAt(a)] = v;
   });
   s.viscosity_iterations = std::max(s.viscosity_iterations, iterations);
   s.viscosity_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
