@@ -111,9 +111,11 @@ __attribute__((target("avx2"))) inline float HorizontalSum(__m256 v) {
   return HorizontalSum(_mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1)));
 }
 
-/// @brief The first three lanes of eight rows of four floats, by axis: rows l and l + 4 share a
-/// register (low and high half), and the 4×4 transpose then runs per half.
-__attribute__((target("avx2"))) inline void RowsByAxis(const __m128 (&row)[8], __m256 (&out)[3]) {
+/// @brief The first three (or all four) lanes of eight rows of four floats, by axis: rows l and
+/// l + 4 share a register (low and high half), and the 4×4 transpose then runs per half.
+template <int kLanes>
+__attribute__((target("avx2"))) inline void RowsByAxis(const __m128 (&row)[8], __m256 (&out)[kLanes]) {
+  static_assert(kLanes == 3 || kLanes == 4);
   const __m256 r0 = _mm256_set_m128(row[4], row[0]), r1 = _mm256_set_m128(row[5], row[1]);
   const __m256 r2 = _mm256_set_m128(row[6], row[2]), r3 = _mm256_set_m128(row[7], row[3]);
   const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpackhi_ps(r0, r1);
@@ -121,6 +123,7 @@ __attribute__((target("avx2"))) inline void RowsByAxis(const __m128 (&row)[8], _
   out[0] = _mm256_shuffle_ps(t0, t2, 0x44);
   out[1] = _mm256_shuffle_ps(t0, t2, 0xEE);
   out[2] = _mm256_shuffle_ps(t1, t3, 0x44);
+  if constexpr (kLanes == 4) out[3] = _mm256_shuffle_ps(t1, t3, 0xEE);
 }
 
 /// @brief x_i − x_j by axis for eight neighbours, taken in double and rounded to float (as the
@@ -142,7 +145,9 @@ __attribute__((target("avx2"))) inline void OffsetsByRows(const double* x, __m25
 
 /// @brief The first three of four floats a row (rows[4j …]) for eight rows j, by axis: eight
 /// row loads and a transpose instead of three gathers.
-__attribute__((target("avx2"))) inline void LoadRows4(const float* rows, __m256i idx, __m256 (&out)[3]) {
+template <int kLanes>
+__attribute__((target("avx2"))) inline void LoadRows4(const float* rows, __m256i idx, __m256 (&out)[kLanes]) {
+  static_assert(kLanes == 3 || kLanes == 4);
   alignas(32) std::uint32_t j[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(j), idx);
   __m128 row[8];

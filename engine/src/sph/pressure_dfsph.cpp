@@ -46,20 +46,19 @@ struct FactorSums {
 // offsets are taken in double and rounded, as in the scalar loop, and written with the lengths
 // where out_delta is given; the kernel sums are in float lanes (the scalar loop sums the
 // density's in double). The pairs with moving neighbours are written from out_j/out_g[out_count]
-// on, which it advances; with kAnyFrozen, a frozen neighbour's gradient goes to acc.still instead.
+// on, which it advances; with kAnyFrozen, a frozen neighbour's gradient goes to acc.still instead
+// (frozen: the fourth lane of its velocity row, 1, which the rows' load brings with the rest).
 template <bool kAnyFrozen, class Index>
 __attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
     const Index* j, std::size_t m, const double* x, const Vector3d& xi, const float* vf,
-    const Eigen::Vector3f& vi, float h, float h2, float grad_scale, const float* timer, float threshold,
-    std::uint32_t* out_j, Eigen::Vector4f* out_g, std::size_t& out_count, float* out_len, float* const* out_delta,
-    FactorSums& acc) {
+    const Eigen::Vector3f& vi, float h, float h2, float grad_scale, std::uint32_t* out_j, Eigen::Vector4f* out_g,
+    std::size_t& out_count, float* out_len, float* const* out_delta, FactorSums& acc) {
   const __m256 vh = _mm256_set1_ps(h), vh2 = _mm256_set1_ps(h2), vscale = _mm256_set1_ps(grad_scale);
   const __m256 zero = _mm256_setzero_ps(), vhalf = _mm256_set1_ps(0.5f), vhalf3 = _mm256_set1_ps(1.5f);
   const __m256 vtiny = _mm256_set1_ps(1e-30f);
   const __m256 vix = _mm256_set1_ps(vi.x()), viy = _mm256_set1_ps(vi.y()), viz = _mm256_set1_ps(vi.z());
   __m256 sgx = zero, sgy = zero, sgz = zero, ssq = zero, srate = zero, skernel = zero;
   __m256 fgx = zero, fgy = zero, fgz = zero;
-  const __m256 vthreshold = _mm256_set1_ps(threshold);
   alignas(32) std::uint32_t jj[8];
   for (std::size_t c = 0; c < m; c += 8) {
     // Without scab, a list's last partial eight is taken as its last eight pairs, whole: the
@@ -78,9 +77,9 @@ __attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
       idx = LoadLiveIndices(j, c, m, live);
     }
     const std::size_t count = std::min<std::size_t>(m - at, 8);
-    __m256 r[3], vj[3];
+    __m256 r[3], vj[4];
     OffsetsByRows(x, idx, xi, r);
-    LoadRows4(vf, idx, vj);  // the velocities are four floats a row
+    LoadRows4(vf, idx, vj);  // the velocities are four floats a row, the fourth the frozen mark
     const __m256 r2 = _mm256_fmadd_ps(r[0], r[0], _mm256_fmadd_ps(r[1], r[1], _mm256_mul_ps(r[2], r[2])));
     // (A lane past the list has no term.)
     const __m256 inside = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
@@ -103,7 +102,8 @@ __attribute__((target("avx2,fma,popcnt"))) std::size_t FactorPairsAvx2(
     __m128 rows[8];
     if constexpr (kAnyFrozen) {
       // The frozen lanes' gradients go to the still sum; the moving ones are packed (in order).
-      const __m256 frozen = _mm256_cmp_ps(_mm256_i32gather_ps(timer, idx, 4), vthreshold, _CMP_GE_OQ);
+      // (A gather of the timers waited for its lanes a tenth of the loop's time.)
+      const __m256 frozen = _mm256_cmp_ps(vj[3], vhalf, _CMP_GT_OQ);
       fgx = _mm256_add_ps(fgx, _mm256_and_ps(frozen, g0));
       fgy = _mm256_add_ps(fgy, _mm256_and_ps(frozen, g1));
       fgz = _mm256_add_ps(fgz, _mm256_and_ps(frozen, g2));
@@ -254,8 +254,9 @@ void PressureDfsph::Correct(SimState& s, double dt) {
 }
 
 void PressureDfsph::CopyVelocities(const SimState& s) {
-  // Scab is at rest (the neighbours stage zeroes its velocity).
-  if (s.MovingCount() < s.ps.Size()) vf_.assign(s.ps.Size(), Eigen::Vector4f::Zero());
+  // Scab is at rest (the neighbours stage zeroes its velocity); its rows' fourth lane marks it
+  // frozen for the factor pass (the solvers' pair loops multiply that lane by the gradients' 0).
+  if (s.MovingCount() < s.ps.Size()) vf_.assign(s.ps.Size(), Eigen::Vector4f(0.0f, 0.0f, 0.0f, 1.0f));
   else vf_.resize(s.ps.Size());
   ParallelFor("dfsph_copy", s.MovingCount(), [&](std::size_t k) {
     const std::size_t i = s.MovingAt(k);
@@ -285,7 +286,6 @@ void PressureDfsph::Run(SimState& s) {
   vector_pairs_ = vector_kernels_ && CpuHasAvx2();  // (the iterations read no positions)
 #endif
   const auto grad_scale = static_cast<float>(s.mass * s.kernels.SpikyGradConstant());
-  const float threshold = s.freeze_threshold;  // timer at which a particle is frozen (∞: never)
   const bool any_frozen = s.MovingCount() < n;
   const double rate_sum = ParallelReduce(
       "dfsph_factor", s.MovingCount(), 0.0,
@@ -319,8 +319,8 @@ void PressureDfsph::Run(SimState& s) {
                                      deltas ? s.pair_delta[2].data() + k0 : nullptr};
             auto kernel = [&](auto frozen) {
               return FactorPairsAvx2<decltype(frozen)::value>(
-                  j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale, ps.timer.data(),
-                  threshold, pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0,
+                  j, nb.size(), ps.x[0].data(), ps.x[i], vf_[0].data(), vi, h, h2, grad_scale,
+                  pair_j_.data() + k0, pair_grad_.data() + k0, kept, s.pair_length.data() + k0,
                   deltas ? delta : nullptr, acc);
             };
             c = any_frozen ? kernel(std::true_type{}) : kernel(std::false_type{});

@@ -100,8 +100,9 @@ class PressureDfsph final : public Stage {
   std::vector<double> denominator_;
   std::vector<float> k_;
   std::vector<Eigen::Vector3f> boundary_grad_;  // the walls' gradient sum, frozen neighbours' with it
-  // The velocities and the pairs' gradients four floats a row (the fourth 0): the solvers' pair
-  // loops then take each pair in one SIMD register (Eigen's packets) instead of three lanes.
+  // The velocities and the pairs' gradients four floats a row (the fourth 0; 1 in a frozen
+  // particle's velocity row): the solvers' pair loops then take each pair in one SIMD register
+  // (Eigen's packets) instead of three lanes.
   std::vector<Eigen::Vector4f> vf_;
   std::vector<std::uint32_t> pair_j_;        // from SimState::pair_offset[i]: the moving neighbours
   std::vector<std::size_t> pair_end_;        // per particle, the end of its moving neighbours' pairs
