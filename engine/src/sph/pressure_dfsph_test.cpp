@@ -244,13 +244,17 @@ TEST(SurfaceTensionAkinci2013, VectorForceLoopMatchesThePortableLoop) {
 }
 
 TEST(ViscosityWeiler2018, VectorPairLoopsMatchThePortableLoops) {
-  for (const bool scab : {false, true}) {
-    SCOPED_TRACE(scab ? "with scab" : "without scab");
+  for (const int which : {0, 1, 2}) {
+    const bool scab = which > 0, soft = which == 2;
+    SCOPED_TRACE(soft ? "with scab and soft blood" : scab ? "with scab" : "without scab");
     Block vector(scab), portable(scab);
-    // Hardening blood, 20 to 200 Pa·s: stiff enough at this step for the backward solve.
+    // Hardening blood, 20 to 200 Pa·s: stiff enough at this step for the backward solve; with
+    // `soft`, a third of the block at 5 Pa·s, whose pairs among themselves go forward.
     std::mt19937 rng(5);
     std::uniform_real_distribution<float> mu(20.0f, 200.0f);
-    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) vector.s.ps.mu[i] = portable.s.ps.mu[i] = mu(rng);
+    for (std::size_t i = 0; i < vector.s.ps.Size(); ++i) {
+      vector.s.ps.mu[i] = portable.s.ps.mu[i] = soft && vector.s.ps.x[i].x() < 0.2 ? 5.0f : mu(rng);
+    }
     // Scab keeps the density it froze with (the pressure stage updates the moving particles').
     for (Block* b : {&vector, &portable}) std::fill(b->s.ps.rho.begin(), b->s.ps.rho.end(), 1000.0f);
     // The pressure stage leaves the pairs' lengths, which the vector loop needs.

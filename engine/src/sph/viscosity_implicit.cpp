@@ -38,24 +38,30 @@ struct PreconditionInputs {
   const float* mu;
   const float* timer;
   const std::uint32_t* slot;
+  const double* v;  // v*, three doubles a particle
   float threshold, h, eps;
+  float mu_soft;  // the largest μ whose pairs go forward
 };
 
 // The preconditioner's pair loop eight pairs at a time (open axes only: no minimum image), with
 // the pairs' lengths and offsets of this step; the last partial eight from a copy padded with
 // empty pairs (length 0, index 0). The portable loop's terms in float lanes: each pair's dt·c_ij, its block
 // c·x_ij·x_ijᵀ summed as six scalars into the frozen or the moving sums, and the moving pairs'
-// √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed.
+// √c·x_ij and unknowns packed into `pair` and `pair_j`. Returns how many it packed. For a soft
+// particle i (`soft`), a pair with a soft moving neighbour goes forward instead: its
+// c·x_ij(x_ij·(v_i − v_j)) is added to `forward`, and it is neither summed nor packed.
 template <class Index>
 __attribute__((target("avx2,fma"))) std::size_t PreconditionPairsAvx2(
     const Index* j, std::size_t m, const float* len, const float* const* delta, const PreconditionInputs& in,
-    float mu_i, float base, Eigen::Vector3f* pair, std::uint32_t* pair_j, std::array<double, 6>& frozen_sum,
-    std::array<double, 6>& moving_sum) {
+    float mu_i, float base, bool soft, const Vector3d& vi, Eigen::Vector3f* pair, std::uint32_t* pair_j,
+    std::array<double, 6>& frozen_sum, std::array<double, 6>& moving_sum, Vector3d& forward) {
   const __m256 zero = _mm256_setzero_ps();
   const __m256 all_ps = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
   const __m256 vh = _mm256_set1_ps(in.h), veps = _mm256_set1_ps(in.eps), vthreshold = _mm256_set1_ps(in.threshold);
   const __m256 vmu_i = _mm256_set1_ps(mu_i), vbase = _mm256_set1_ps(base), vhalf = _mm256_set1_ps(0.5f);
   __m256 frozen[6] = {zero, zero, zero, zero, zero, zero}, moving[6] = {zero, zero, zero, zero, zero, zero};
+  __m256 ahead[3] = {zero, zero, zero};
+  const __m256 vmu_soft = _mm256_set1_ps(in.mu_soft);
   alignas(32) float e[3][8];
   std::size_t packed = 0;
   for (std::size_t k = 0; k < m; k += 8) {
@@ -77,7 +83,21 @@ __attribute__((target("avx2,fma"))) std::size_t PreconditionPairsAvx2(
     const __m256 c = _mm256_and_ps(
         valid, _mm256_div_ps(_mm256_mul_ps(_mm256_mul_ps(vbase, mu_ij), _mm256_mul_ps(q, q)),
                              _mm256_blendv_ps(vh, denominator, valid)));
-    const __m256 c_frozen = _mm256_and_ps(c, is_frozen), c_moving = _mm256_andnot_ps(is_frozen, c);
+    // A soft particle's pairs with soft moving neighbours: forward, on v_i − v_j (rounded from
+    // double, as the positions' offsets are).
+    __m256 ahead_pair = zero;
+    if (soft) {
+      ahead_pair = _mm256_and_ps(_mm256_andnot_ps(is_frozen, valid), _mm256_cmp_ps(mu_j, vmu_soft, _CMP_LE_OQ));
+      if (_mm256_movemask_ps(ahead_pair) != 0) {
+        __m256 dv[3];
+        OffsetsByRows(in.v, idx, vi, dv);
+        const __m256 along = _mm256_fmadd_ps(r[0], dv[0], _mm256_fmadd_ps(r[1], dv[1], _mm256_mul_ps(r[2], dv[2])));
+        const __m256 f = _mm256_and_ps(ahead_pair, _mm256_mul_ps(c, along));
+        for (int a = 0; a < 3; ++a) ahead[a] = _mm256_fmadd_ps(f, r[a], ahead[a]);
+      }
+    }
+    const __m256 c_frozen = _mm256_and_ps(c, is_frozen);
+    const __m256 c_moving = _mm256_andnot_ps(ahead_pair, _mm256_andnot_ps(is_frozen, c));
     const __m256 rr[6] = {_mm256_mul_ps(r[0], r[0]), _mm256_mul_ps(r[0], r[1]), _mm256_mul_ps(r[0], r[2]),
                           _mm256_mul_ps(r[1], r[1]), _mm256_mul_ps(r[1], r[2]), _mm256_mul_ps(r[2], r[2])};
     for (int a = 0; a < 6; ++a) {
@@ -85,7 +105,8 @@ __attribute__((target("avx2,fma"))) std::size_t PreconditionPairsAvx2(
       moving[a] = _mm256_fmadd_ps(c_moving, rr[a], moving[a]);
     }
     // The moving pairs' √c·x_ij, packed in order.
-    auto kept = static_cast<unsigned>(_mm256_movemask_ps(_mm256_andnot_ps(is_frozen, valid)));
+    const __m256 packs = _mm256_andnot_ps(ahead_pair, _mm256_andnot_ps(is_frozen, valid));
+    auto kept = static_cast<unsigned>(_mm256_movemask_ps(packs));
     if (kept == 0) continue;
     const __m256 root = _mm256_sqrt_ps(c_moving);
     for (int a = 0; a < 3; ++a) _mm256_store_ps(e[a], _mm256_mul_ps(root, r[a]));
@@ -99,6 +120,7 @@ __attribute__((target("avx2,fma"))) std::size_t PreconditionPairsAvx2(
     frozen_sum[a] += HorizontalSum(frozen[a]);
     moving_sum[a] += HorizontalSum(moving[a]);
   }
+  for (int a = 0; a < 3; ++a) forward[a] += HorizontalSum(ahead[a]);
   return packed;
 }
 
@@ -213,7 +235,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   stiff_.resize(m);
   forward_.resize(m);
   // A particle's pairs are explicit-stable at dt while its μ ≤ mu_soft (the forward step's bound).
-  const double mu_soft = kExplicitStiffness * s.rho0 * s.spacing * s.spacing / dt;
+  // (Compared in float, as the vector loop compares the neighbours': a pair is forward for both.)
+  const auto mu_soft = static_cast<float>(kExplicitStiffness * s.rho0 * s.spacing * s.spacing / dt);
   for (std::size_t a = 0; a < m; ++a) {
     slot_[s.MovingAt(a)] = static_cast<std::uint32_t>(a);
     stiff_[a] = !forward_split_ || ps.mu[s.MovingAt(a)] > mu_soft;
@@ -248,9 +271,11 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
                               ps.mu.data(),
                               ps.timer.data(),
                               slot_.data(),
+                              ps.v[0].data(),
                               s.freeze_threshold,
                               static_cast<float>(h),
-                              static_cast<float>(eps)};
+                              static_cast<float>(eps),
+                              mu_soft};
 #endif
   ParallelFor("viscosity_precondition", m, [&](std::size_t a) {
     const std::size_t i = s.MovingAt(a);
@@ -272,6 +297,9 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
     const auto nb = s.grid.Neighbors(i);
     const float* len = lengths ? s.pair_length.data() + s.pair_offset[i] : nullptr;
     const double mu_i = ps.mu[i], base = coefficient / double(ps.rho[i]);
+    // A soft particle's pairs with soft neighbours go forward, on v*, into forward_; it keeps
+    // those with stiff ones.
+    Vector3d forward = Vector3d::Zero();
 #ifdef BLEEDSIM_HAVE_AVX2_LOOPS
     if (vector) {
       nb.Visit([&](const auto* jj) {
@@ -279,7 +307,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         const float* const delta[3] = {s.pair_delta[0].data() + k0, s.pair_delta[1].data() + k0,
                                        s.pair_delta[2].data() + k0};
         k += PreconditionPairsAvx2(jj, nb.size(), len, delta, in, static_cast<float>(mu_i), static_cast<float>(base),
-                                   pair_.data() + k, pair_j_.data() + k, frozen_sum, moving_sum);
+                                   !stiff_[a], ps.v[i], pair_.data() + k, pair_j_.data() + k, frozen_sum, moving_sum,
+                                   forward);
       });
     }
 #endif
@@ -302,10 +331,9 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
       pair_j_[k++] = slot_[j];
       add(moving_sum, c, r);
     }
-    // A soft particle's pairs with soft neighbours go forward, on v*, into forward_; it keeps
-    // those with stiff ones, whose blocks (e·eᵀ = dt·c·x_ij·x_ijᵀ) are its moving sum now.
-    Vector3d forward = Vector3d::Zero();
-    if (!stiff_[a]) {
+    // The portable loop sorts them out after: the blocks of those it keeps (e·eᵀ = dt·c·x_ij·x_ijᵀ)
+    // are the moving sum then.
+    if (!vector && !stiff_[a]) {
       moving_sum.fill(0.0);
       const Vector3d vi = ps.v[i];
       std::size_t kept = offset_[a];
