@@ -327,28 +327,13 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
         add(frozen_sum, c, r);
         continue;
       }
+      if (!stiff_[a] && !stiff_[slot_[j]]) {
+        forward += c * r * r.dot(ps.v[i] - ps.v[j]);
+        continue;
+      }
       pair_[k] = (std::sqrt(c) * r).cast<float>();
       pair_j_[k++] = slot_[j];
       add(moving_sum, c, r);
-    }
-    // The portable loop sorts them out after: the blocks of those it keeps (e·eᵀ = dt·c·x_ij·x_ijᵀ)
-    // are the moving sum then.
-    if (!vector && !stiff_[a]) {
-      moving_sum.fill(0.0);
-      const Vector3d vi = ps.v[i];
-      std::size_t kept = offset_[a];
-      for (std::size_t t = offset_[a]; t < k; ++t) {
-        const Vector3d e = pair_[t].cast<double>();
-        const std::uint32_t j = pair_j_[t];
-        if (!stiff_[j]) {
-          forward += e * e.dot(vi - ps.v[s.MovingAt(j)]);
-          continue;
-        }
-        add(moving_sum, 1.0, e);
-        pair_[kept] = pair_[t];
-        pair_j_[kept++] = j;
-      }
-      k = kept;
     }
     forward_[a] = forward;
     end_[a] = k;
@@ -473,8 +458,8 @@ void ViscosityWeiler2018::Solve(SimState& s, double dt) {
   }
   ParallelFor("viscosity_result", m, [&](std::size_t a) {
     // A row outside the iterations: its diagonal block's solve (the walls' friction and the
-    // frozen neighbours' blocks).
-    const Vector3d v = unknown_[a] == kNone ? Vector3d(diagonal_[a].topRows<3>().inverse() * b_[a])
+    // frozen neighbours' blocks), whose inverse its preconditioner is, having no pairs.
+    const Vector3d v = unknown_[a] == kNone ? Vector3d((precond_[a] * b_[a]).head<3>())
                                             : Vector3d(x_[unknown_[a]].head<3>());
     ps.viscous_a[s.MovingAt(a)] = ((v - b_[a]) / dt).cast<float>();
     ps.v[s.MovingAt(a)] = v;
