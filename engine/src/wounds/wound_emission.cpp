@@ -24,6 +24,43 @@ constexpr double kMaxCompression = 1.01;  // density a bled particle may give it
 
 }  // namespace
 
+void NearbyParticles::Clear(double cell, const Vector3d& lo, const Vector3d& hi) {
+  cell_ = cell;
+  lo_ = CellOf(lo);
+  const std::array<std::int64_t, 3> top = CellOf(hi);
+  for (int a = 0; a < 3; ++a) dims_[a] = std::max<std::int64_t>(0, top[a] - lo_[a] + 1);
+  sealed_ = false;
+  staged_.clear();
+  aside_.clear();
+}
+
+void NearbyParticles::Seal() {
+  const std::uint64_t cells = static_cast<std::uint64_t>(dims_[0] * dims_[1] * dims_[2]);
+  items_.resize(staged_.size());
+  sparse_ = cells > 16 * staged_.size() + 65536;
+  if (sparse_) {
+    std::stable_sort(staged_.begin(), staged_.end(), [](const Staged& p, const Staged& q) { return p.cell < q.cell; });
+    keys_.resize(staged_.size());
+    for (std::size_t k = 0; k < staged_.size(); ++k) {
+      keys_[k] = staged_[k].cell;
+      items_[k] = staged_[k].index;
+    }
+  } else {
+    start_.assign(cells + 1, 0);
+    for (const Staged& p : staged_) ++start_[p.cell + 1];
+    for (std::uint64_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+    keys_.assign(start_.begin(), start_.end() - 1);
+    for (const Staged& p : staged_) items_[keys_[p.cell]++] = p.index;
+  }
+  sealed_ = true;
+}
+
+std::pair<std::uint32_t, std::uint32_t> NearbyParticles::Range(std::uint64_t flat) const {
+  if (!sparse_) return {start_[flat], start_[flat + 1]};
+  const auto [b, e] = std::equal_range(keys_.begin(), keys_.end(), flat);
+  return {static_cast<std::uint32_t>(b - keys_.begin()), static_cast<std::uint32_t>(e - keys_.begin())};
+}
+
 void WoundModel::UpdateOpenFraction(const SimState& s, const NearbyParticles& nearby) {
   const double reach2 = std::pow(1.5 * spacing_, 2);
   for (int b = 0; b < buckets_; ++b) {
@@ -143,20 +180,27 @@ void WoundsStage::Run(SimState& s) {
   std::vector<std::pair<Vector3d, Vector3d>> boxes(wounds_.size());
   std::vector<std::size_t> active;
   for (std::size_t w = 0; w < wounds_.size(); ++w) {
-    nearby_[w].Clear(std::max(s.h, 1.5 * s.spacing));  // the kernel and the clotting reach
-    if (!wounds_[w]->Active() && !wounds_[w]->Opens(s)) continue;
     wounds_[w]->Bounds(4.0 * s.spacing, boxes[w].first, boxes[w].second);
+    // Cells of the kernel's and the clotting's reach.
+    nearby_[w].Clear(std::max(s.h, 1.5 * s.spacing), boxes[w].first, boxes[w].second);
+    if (!wounds_[w]->Active() && !wounds_[w]->Opens(s)) continue;
     active.push_back(w);
   }
   if (!active.empty()) {
-    for (std::size_t i = 0; i < s.ps.Size(); ++i) {
-      const Vector3d& x = s.ps.x[i];
-      for (const std::size_t w : active) {
-        if ((x.array() >= boxes[w].first.array()).all() && (x.array() <= boxes[w].second.array()).all()) {
-          nearby_[w].Insert(static_cast<std::uint32_t>(i), x);
-        }
+    const std::size_t n = s.ps.Size();
+    const Vector3d* x = s.ps.x.data();
+    for (const std::size_t w : active) {
+      const double lx = boxes[w].first.x(), ly = boxes[w].first.y(), lz = boxes[w].first.z();
+      const double hx = boxes[w].second.x(), hy = boxes[w].second.y(), hz = boxes[w].second.z();
+      NearbyParticles& near = nearby_[w];
+      for (std::size_t i = 0; i < n; ++i) {
+        // Every bound tested, no early out: one branch a particle, rarely taken.
+        const bool inside = (x[i].x() >= lx) & (x[i].x() <= hx) & (x[i].y() >= ly) & (x[i].y() <= hy) &
+                            (x[i].z() >= lz) & (x[i].z() <= hz);
+        if (inside) near.Insert(static_cast<std::uint32_t>(i), x[i]);
       }
     }
+    for (const std::size_t w : active) nearby_[w].Seal();
   }
   // What the models bled over the last step comes out (before a wound at its stop closes), then
   // they take this one.

@@ -12,31 +12,48 @@
 
 #include <tbb/task_group.h>
 
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <memory>
-#include <unordered_map>
 #include <vector>
 
 namespace bleedsim::detail {
 
-/// @brief The surface particles near a wound, hashed by cell, for the room and clotting checks.
+/// @brief The particles near a wound, by cell, for the few queries a step makes there (the room
+/// a bled particle needs, the clotting at the opening). A step's scan inserts those in the
+/// wound's box, which Seal() sorts into the box's cells (a counting sort: the hash of vectors it
+/// replaces cost a step more than all its queries); those inserted after (the step's bled
+/// particles, a handful) are kept aside. Each cell gives its particles in the order inserted.
 class NearbyParticles {
  public:
-  explicit NearbyParticles(double cell = 1.0) : cell_(cell) {}
-  void Clear(double cell) {
-    cell_ = cell;
-    cells_.clear();
+  /// @brief Empties it for cells of size `cell` over the box [lo, hi].
+  void Clear(double cell, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
+  void Insert(std::uint32_t i, const Eigen::Vector3d& x) {
+    const std::array<std::int64_t, 3> c = CellOf(x);
+    const std::int64_t flat = Flat(c);
+    if (!sealed_ && flat >= 0) staged_.push_back({static_cast<std::uint64_t>(flat), i});
+    else aside_.push_back({c, i});
   }
-  void Insert(std::uint32_t i, const Eigen::Vector3d& x) { cells_[Key(x, 0, 0, 0)].push_back(i); }
-  /// @brief Calls fn(i) for every particle in the 27 cells around x (all within one cell).
+  /// @brief Sorts the particles inserted so far into the box's cells.
+  void Seal();
+  /// @brief Calls fn(i) for every particle in the 27 cells around x's (all within one cell), cell
+  /// by cell, each cell's in the order inserted (those staged only once sealed).
   template <class Fn>
   void ForNear(const Eigen::Vector3d& x, Fn&& fn) const {
+    const std::array<std::int64_t, 3> at = CellOf(x);
     for (int a = -1; a <= 1; ++a) {
       for (int b = -1; b <= 1; ++b) {
         for (int c = -1; c <= 1; ++c) {
-          const auto it = cells_.find(Key(x, a, b, c));
-          if (it == cells_.end()) continue;
-          for (const std::uint32_t i : it->second) fn(i);
+          const std::array<std::int64_t, 3> cell = {at[0] + a, at[1] + b, at[2] + c};
+          const std::int64_t flat = sealed_ ? Flat(cell) : -1;
+          if (flat >= 0) {
+            const auto [b0, b1] = Range(static_cast<std::uint64_t>(flat));
+            for (std::uint32_t k = b0; k < b1; ++k) fn(items_[k]);
+          }
+          for (const Aside& p : aside_) {
+            if (p.cell == cell) fn(p.index);
+          }
         }
       }
     }
@@ -44,15 +61,39 @@ class NearbyParticles {
   double Cell() const { return cell_; }
 
  private:
-  std::uint64_t Key(const Eigen::Vector3d& x, int a, int b, int c) const {
-    const auto k = [&](double v, int o) {
-      return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v / cell_)) + o + (1 << 20)) &
-             0x1FFFFF;
-    };
-    return k(x.x(), a) << 42 | k(x.y(), b) << 21 | k(x.z(), c);
+  struct Staged {
+    std::uint64_t cell;
+    std::uint32_t index;
+  };
+  struct Aside {
+    std::array<std::int64_t, 3> cell;
+    std::uint32_t index;
+  };
+  std::array<std::int64_t, 3> CellOf(const Eigen::Vector3d& x) const {
+    return {static_cast<std::int64_t>(std::floor(x.x() / cell_)), static_cast<std::int64_t>(std::floor(x.y() / cell_)),
+            static_cast<std::int64_t>(std::floor(x.z() / cell_))};
   }
-  double cell_;
-  std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> cells_;
+  // Where the cell's particles lie in items_.
+  std::pair<std::uint32_t, std::uint32_t> Range(std::uint64_t flat) const;
+  // The cell's place in the box (x slowest), −1 outside it.
+  std::int64_t Flat(const std::array<std::int64_t, 3>& c) const {
+    std::int64_t flat = 0;
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t k = c[a] - lo_[a];
+      if (k < 0 || k >= dims_[a]) return -1;
+      flat = flat * dims_[a] + k;
+    }
+    return flat;
+  }
+
+  double cell_ = 1.0;
+  std::array<std::int64_t, 3> lo_{}, dims_{};
+  bool sealed_ = false;
+  std::vector<Staged> staged_;
+  bool sparse_ = false;  // the box holds far more cells than particles: keys_ sorted, no start_
+  std::vector<std::uint32_t> start_, items_;
+  std::vector<std::uint64_t> keys_;  // sparse: each item's cell; dense: a cursor per cell
+  std::vector<Aside> aside_;
 };
 
 /// @brief One wound: under the projected path s ∈ [0, L], a funnel-shaped slit (the frustum of

@@ -1,5 +1,6 @@
 // Wounds: the blade catalogue, the wound keys, and strokes projected onto every kind of skin.
 #include "wounds/wound_path.h"
+#include "wounds/wound_stage.h"
 
 #include <bleedsim/errors.h>
 #include <bleedsim/scene.h>
@@ -8,8 +9,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <vector>
 
 namespace bleedsim {
 namespace {
@@ -33,6 +37,64 @@ TEST(Blades, CatalogueHasTheNamedBladesWithRealisticSizes) {
     EXPECT_TRUE(b["name"].is_string());
     EXPECT_TRUE(b["width"].is_number());
     EXPECT_TRUE(b["depth"].is_number());
+  }
+}
+
+// What ForNear must give: every particle inserted whose cell is within one of x's, each cell's
+// in the order inserted, the cells in ForNear's order.
+std::vector<std::uint32_t> NearByBruteForce(const std::vector<Eigen::Vector3d>& x, const std::vector<std::uint32_t>& order,
+                                            double cell, const Eigen::Vector3d& at) {
+  auto cell_of = [cell](const Eigen::Vector3d& p) {
+    return Eigen::Array3d(std::floor(p.x() / cell), std::floor(p.y() / cell), std::floor(p.z() / cell));
+  };
+  std::vector<std::uint32_t> out;
+  const Eigen::Array3d c = cell_of(at);
+  for (int a = -1; a <= 1; ++a) {
+    for (int b = -1; b <= 1; ++b) {
+      for (int d = -1; d <= 1; ++d) {
+        for (const std::uint32_t i : order) {
+          if ((cell_of(x[i]) == c + Eigen::Array3d(a, b, d)).all()) out.push_back(i);
+        }
+      }
+    }
+  }
+  return out;
+}
+
+TEST(Wounds, NearbyParticlesFindEveryParticleInTheCellsAroundInOrder) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.01, 0.01);
+  // A box of about 10³ cells, and one so large beside its particles that they are sorted instead.
+  for (const double extent : {0.01, 10.0}) {
+    SCOPED_TRACE(extent);
+    const double cell = 0.002;
+    const Eigen::Vector3d lo = Eigen::Vector3d::Constant(-extent), hi = Eigen::Vector3d::Constant(extent);
+    detail::NearbyParticles near;
+    near.Clear(cell, lo, hi);
+    std::vector<Eigen::Vector3d> x;
+    std::vector<std::uint32_t> order;
+    for (std::uint32_t i = 0; i < 400; ++i) {
+      x.emplace_back(u(rng), u(rng), u(rng));
+      if (i % 3 == 0) continue;  // not inserted: not near the wound
+      near.Insert(i, x[i]);
+      order.push_back(i);
+    }
+    near.Seal();
+    // Inserted after the seal (bled this step), inside the box and outside it.
+    for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.001, 0.0, -0.001), Eigen::Vector3d(0.0105, 0.0, 0.0)}) {
+      x.push_back(p);
+      order.push_back(static_cast<std::uint32_t>(x.size() - 1));
+      near.Insert(order.back(), p);
+    }
+    for (int q = 0; q < 60; ++q) {
+      const Eigen::Vector3d at = q < 2 ? x[x.size() - 1 - q] : Eigen::Vector3d(u(rng), u(rng), u(rng));
+      std::vector<std::uint32_t> found;
+      near.ForNear(at, [&](std::uint32_t i) { found.push_back(i); });
+      EXPECT_EQ(found, NearByBruteForce(x, order, cell, at)) << "query " << q;
+      if (q < 2) {
+        EXPECT_FALSE(found.empty());
+      }
+    }
   }
 }
 
