@@ -194,10 +194,12 @@ void WoundsStage::Run(SimState& s) {
       const double hx = boxes[w].second.x(), hy = boxes[w].second.y(), hz = boxes[w].second.z();
       NearbyParticles& near = nearby_[w];
       for (std::size_t i = 0; i < n; ++i) {
-        // Every bound tested, no early out: one branch a particle, rarely taken.
-        const bool inside = (x[i].x() >= lx) & (x[i].x() <= hx) & (x[i].y() >= ly) & (x[i].y() <= hy) &
-                            (x[i].z() >= lz) & (x[i].z() <= hz);
-        if (inside) near.Insert(static_cast<std::uint32_t>(i), x[i]);
+        // Out at the first bound missed: on the default scene's course half the time of a test
+        // of all six without branches.
+        if (x[i].x() >= lx && x[i].x() <= hx && x[i].y() >= ly && x[i].y() <= hy && x[i].z() >= lz &&
+            x[i].z() <= hz) {
+          near.Insert(static_cast<std::uint32_t>(i), x[i]);
+        }
       }
     }
     for (const std::size_t w : active) nearby_[w].Seal();
