@@ -22,9 +22,9 @@ namespace bleedsim::detail {
 
 /// @brief The particles near a wound, by cell, for the few queries a step makes there (the room
 /// a bled particle needs, the clotting at the opening). A step's scan inserts those in the
-/// wound's box, which Seal() sorts into the box's cells (a counting sort: the hash of vectors it
-/// replaces cost a step more than all its queries); those inserted after (the step's bled
-/// particles, a handful) are kept aside. Each cell gives its particles in the order inserted.
+/// wound's box, which Seal() sorts into the box's cells (a counting sort, where a hash of per-cell
+/// vectors had been rebuilt each step); those inserted after (the step's bled particles, a
+/// handful) are kept aside. Each cell gives its particles in the order inserted.
 class NearbyParticles {
  public:
   /// @brief Empties it for cells of size `cell` over the box [lo, hi].
