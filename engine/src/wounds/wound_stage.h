@@ -58,7 +58,6 @@ class NearbyParticles {
       }
     }
   }
-  double Cell() const { return cell_; }
 
  private:
   struct Staged {
