@@ -9,6 +9,9 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/post.hpp>
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+
 namespace bleedsim::server {
 namespace beast = boost::beast;
 namespace websocket = beast::websocket;
@@ -27,8 +30,23 @@ WebsocketSession::~WebsocketSession() {
   if (lossless_) server_.registry.Resume(session_);  // the session may be waiting for this viewer
 }
 
+namespace {
+
+// Bytes of a stream that may wait unsent in the kernel. Left alone, Linux grows a socket's send
+// buffer to megabytes; a reader slower than the frame rate then reads frames seconds old, and a
+// deletion's 410 waits behind them. Held this low, a write completes only as the reader takes
+// it, and the frame queue above (the newest wins) does the skipping. Bytes already sent and
+// not yet acknowledged are not counted, so a long, fast link still fills its window.
+constexpr int kUnsentLowWater = 64 * 1024;
+
+}  // namespace
+
 void WebsocketSession::Run(Request req, beast::flat_buffer buffer) {
   buffer_ = std::move(buffer);
+  auto& socket = beast::get_lowest_layer(ws_).socket();
+  // Best effort: without the option (an old kernel) the stream still works, only laggier.
+  (void)::setsockopt(socket.native_handle(), IPPROTO_TCP, TCP_NOTSENT_LOWAT, &kUnsentLowWater,
+                     sizeof kUnsentLowWater);
   beast::get_lowest_layer(ws_).expires_never();
   auto timeouts = websocket::stream_base::timeout::suggested(beast::role_type::server);
   timeouts.idle_timeout = std::chrono::seconds(std::max(server_.options.idle_timeout_s, 10));

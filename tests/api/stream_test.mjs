@@ -119,6 +119,28 @@ test('a reader that stops reading skips frames and does not grow the server', as
   live.ws.close();
 });
 
+test('a reader that falls behind is sent little stale data, and a deletion reaches it promptly', async (t) => {
+  // Raw frames of a running session: a reader that stops reading for a while. What the server
+  // sent it meanwhile sits in the loopback buffers; past them, frames are skipped at the server.
+  const id = await session({ ...smallScene, time: { duration: 100 } });
+  const stalled = openStream(server, id, { encoding: 'raw', paused: true, deflate: false });
+  const live = openStream(server, id, { encoding: 'raw' });
+  await Promise.all([stalled.opened, live.opened]);
+  await api(server, 'POST', `/api/v1/sessions/${id}/run`, { until: 100 });
+  await live.until((s) => s.frames.length >= 90, 120000, 'frames while one reader is stalled');
+  const frameBytes = live.bytes / live.frames.length;
+  await api(server, 'DELETE', `/api/v1/sessions/${id}`);
+  stalled.ws._socket.resume();
+  await stalled.until((s) => s.problems.some((p) => p.status === 410), 20000, 'the 410 at the stalled reader');
+  const stale = stalled.bytes;
+  t.diagnostic(`before the 410: ${stalled.frames.length} frames, ${(stale / 1024).toFixed(0)} KiB ` +
+    `(frames of about ${(frameBytes / 1024).toFixed(0)} KiB)`);
+  // Without a cap the kernel grows the send buffer to megabytes of frames seconds old.
+  assert.ok(stale < 1024 * 1024, `${(stale / 1024).toFixed(0)} KiB of stale frames came before the 410`);
+  assert.equal(await stalled.closed, 1000);
+  live.ws.close();
+});
+
 test('8 sessions with 4 viewers each run together', async () => {
   const ids = [];
   for (let k = 0; k < 8; ++k) ids.push(await session({ ...smallScene, time: { duration: 0.5 } }));
