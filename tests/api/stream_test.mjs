@@ -96,12 +96,19 @@ test('control over the socket: wound, patch, pause, and problems for bad command
   assert.ok(s.problems.some((p) => p.status === 410));
 });
 
-test('a reader that stops reading skips frames and does not grow the server', async (t) => {
+// A running session of the small scene in raw frames, watched by a reader that never reads and
+// by one that does.
+async function stalledAndLive() {
   const id = await session({ ...smallScene, time: { duration: 100 } });
   const stalled = openStream(server, id, { encoding: 'raw', paused: true, deflate: false });
   const live = openStream(server, id, { encoding: 'raw' });
   await Promise.all([stalled.opened, live.opened]);
   await api(server, 'POST', `/api/v1/sessions/${id}/run`, { until: 100 });
+  return { id, stalled, live };
+}
+
+test('a reader that stops reading skips frames and does not grow the server', async (t) => {
+  const { id, stalled, live } = await stalledAndLive();
   await live.until((s) => s.frames.length >= 20, 60000, 'warm-up frames');
   const before = rssKiB(server.proc.pid);
   await live.until((s) => s.frames.length >= 400, 120000, 'frames while one reader is stalled');
@@ -120,13 +127,9 @@ test('a reader that stops reading skips frames and does not grow the server', as
 });
 
 test('a reader that falls behind is sent little stale data, and a deletion reaches it promptly', async (t) => {
-  // Raw frames of a running session: a reader that stops reading for a while. What the server
-  // sent it meanwhile sits in the loopback buffers; past them, frames are skipped at the server.
-  const id = await session({ ...smallScene, time: { duration: 100 } });
-  const stalled = openStream(server, id, { encoding: 'raw', paused: true, deflate: false });
-  const live = openStream(server, id, { encoding: 'raw' });
-  await Promise.all([stalled.opened, live.opened]);
-  await api(server, 'POST', `/api/v1/sessions/${id}/run`, { until: 100 });
+  // What the server sent the stalled reader sits in the loopback buffers; past them, frames are
+  // skipped at the server.
+  const { id, stalled, live } = await stalledAndLive();
   await live.until((s) => s.frames.length >= 90, 120000, 'frames while one reader is stalled');
   const frameBytes = live.bytes / live.frames.length;
   await api(server, 'DELETE', `/api/v1/sessions/${id}`);
