@@ -1,6 +1,7 @@
 // WebSocket streams in Boost.Beast's shape: a strand per connection, one outstanding write.
 #include "websocket_session.h"
 
+#include "log.h"
 #include "server.h"
 #include "wire.h"
 
@@ -11,10 +12,26 @@
 
 #include <netinet/in.h>
 #include <netinet/tcp.h>
+#include <sys/socket.h>
+
+#include <cerrno>
+#include <cstring>
+#include <mutex>
 
 namespace bleedsim::server {
 namespace beast = boost::beast;
 namespace websocket = beast::websocket;
+
+namespace {
+
+// Bytes of a stream that may wait unsent in the kernel. Left alone, Linux grows a socket's send
+// buffer to megabytes; a reader slower than the frame rate then reads frames seconds old, and a
+// deletion's 410 waits behind them. Held this low, a write completes once all but this much of
+// it has left the server, and the frame queue above (the newest wins) does the skipping. Bytes
+// sent and not yet acknowledged are not counted, so a long, fast link still fills its window.
+constexpr int kUnsentLowWater = 64 * 1024;
+
+}  // namespace
 
 WebsocketSession::WebsocketSession(boost::asio::ip::tcp::socket&& socket, Server& server,
                                    std::shared_ptr<Session> session, StreamFormat format, bool lossless,
@@ -30,23 +47,18 @@ WebsocketSession::~WebsocketSession() {
   if (lossless_) server_.registry.Resume(session_);  // the session may be waiting for this viewer
 }
 
-namespace {
-
-// Bytes of a stream that may wait unsent in the kernel. Left alone, Linux grows a socket's send
-// buffer to megabytes; a reader slower than the frame rate then reads frames seconds old, and a
-// deletion's 410 waits behind them. Held this low, a write completes only as the reader takes
-// it, and the frame queue above (the newest wins) does the skipping. Bytes already sent and
-// not yet acknowledged are not counted, so a long, fast link still fills its window.
-constexpr int kUnsentLowWater = 64 * 1024;
-
-}  // namespace
-
 void WebsocketSession::Run(Request req, beast::flat_buffer buffer) {
   buffer_ = std::move(buffer);
   auto& socket = beast::get_lowest_layer(ws_).socket();
-  // Best effort: without the option (an old kernel) the stream still works, only laggier.
-  (void)::setsockopt(socket.native_handle(), IPPROTO_TCP, TCP_NOTSENT_LOWAT, &kUnsentLowWater,
-                     sizeof kUnsentLowWater);
+  // Best effort: without the option the stream still works, with more stale frames for a slow
+  // reader. Said once, not for every stream.
+  if (::setsockopt(socket.native_handle(), IPPROTO_TCP, TCP_NOTSENT_LOWAT, &kUnsentLowWater,
+                   sizeof kUnsentLowWater) != 0) {
+    static std::once_flag said;
+    std::call_once(said, [err = errno] {
+      LogEvent({{"event", "stream_option_failed"}, {"option", "TCP_NOTSENT_LOWAT"}, {"error", std::strerror(err)}});
+    });
+  }
   beast::get_lowest_layer(ws_).expires_never();
   auto timeouts = websocket::stream_base::timeout::suggested(beast::role_type::server);
   timeouts.idle_timeout = std::chrono::seconds(std::max(server_.options.idle_timeout_s, 10));

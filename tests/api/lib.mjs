@@ -91,7 +91,7 @@ export function openStream(server, id, { encoding = 'meshopt', token, paused = f
     else stream.states.push(m.state);
     stream.waiters = stream.waiters.filter((w) => !w(stream));
   });
-  if (paused) ws.on('open', () => ws._socket.pause());
+  if (paused) ws.on('open', () => ws.pause());
   stream.opened = new Promise((resolve, reject) => { ws.on('open', resolve); ws.on('error', reject); });
   stream.closed = new Promise((resolve) => ws.on('close', (code) => resolve(code)));
   /** Resolves when pred(stream) holds (checked on every message), rejects after `ms`. */

@@ -2,6 +2,7 @@
 // skip frames without growing the server, and many sessions with many viewers at once.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
 import { api, openStream, rssKiB, smallScene, startServer, stopServer, waitFor, wire } from './lib.mjs';
 
 let server;
@@ -126,18 +127,21 @@ test('a reader that stops reading skips frames and does not grow the server', as
   live.ws.close();
 });
 
-test('a reader that falls behind is sent little stale data, and a deletion reaches it promptly', async (t) => {
+test('a reader that falls behind is sent little stale data before a deletion\'s 410', async (t) => {
   // What the server sent the stalled reader sits in the loopback buffers; past them, frames are
   // skipped at the server.
   const { id, stalled, live } = await stalledAndLive();
-  await live.until((s) => s.frames.length >= 90, 120000, 'frames while one reader is stalled');
+  // Well inside the server's 60 s idle timeout, which would drop the stalled reader.
+  await live.until((s) => s.frames.length >= 90, 40000, 'frames while one reader is stalled');
   const frameBytes = live.bytes / live.frames.length;
   await api(server, 'DELETE', `/api/v1/sessions/${id}`);
-  stalled.ws._socket.resume();
-  await stalled.until((s) => s.problems.some((p) => p.status === 410), 20000, 'the 410 at the stalled reader');
+  stalled.ws.resume();
+  await stalled.until((s) => s.problems.some((p) => p.status === 410), 15000, 'the 410 at the stalled reader');
   const stale = stalled.bytes;
+  const sysctl = (f) => readFileSync(`/proc/sys/net/ipv4/${f}`, 'utf8').trim().replace(/\s+/g, ' ');
+  const buffers = ['tcp_rmem', 'tcp_wmem'].map((f) => `${f} ${sysctl(f)}`);
   t.diagnostic(`before the 410: ${stalled.frames.length} frames, ${(stale / 1024).toFixed(0)} KiB ` +
-    `(frames of about ${(frameBytes / 1024).toFixed(0)} KiB)`);
+    `(frames of about ${(frameBytes / 1024).toFixed(0)} KiB; ${buffers.join(', ')})`);
   // Without a cap the kernel grows the send buffer to megabytes of frames seconds old.
   assert.ok(stale < 1024 * 1024, `${(stale / 1024).toFixed(0)} KiB of stale frames came before the 410`);
   assert.equal(await stalled.closed, 1000);
